@@ -1,0 +1,31 @@
+# tbmdyn: the two commands of the Quick start are `make report` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: report test lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+report: $(STAMP)
+	@echo "tbmdyn report is not built yet: running tbmdyn modal on the built-in machine instead"
+	$(BIN)/tbmdyn modal
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+	$(BIN)/ruff check src tests benchmarks
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+
+bench: $(STAMP)
+	bash benchmarks/setup.sh
+	$(BIN)/python -m benchmarks.run
+
+clean:
+	rm -rf $(VENV) report build *.egg-info

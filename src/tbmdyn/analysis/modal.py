@@ -1,0 +1,191 @@
+"""Modal analysis (MODEL.md §10): all modes, rigid flags, energy distribution, class labels.
+
+Solves the dense generalized symmetric eigenproblem ``K phi = w^2 M phi`` (LAPACK via
+:func:`scipy.linalg.eigh`), modes mass-normalized (``phi^T M phi = 1``). The kinetic-energy
+fraction of DOF i in mode k is ``phi_ik (M phi_k)_i``; they sum to one over the DOFs.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import pandas as pd
+import scipy.linalg as sla
+
+from tbmdyn.model.system import Matrices
+
+RIGID_TOLERANCE = 1e-9
+"""A mode is rigid when ``w^2 <= RIGID_TOLERANCE * max(w^2)``: ~0.2 Hz for the TBM, whose lowest
+elastic mode is above 8 Hz and whose eigenvalue round-off is ~1e-4 Hz."""
+
+MOTION_CLASSES = ("torsional", "lateral", "axial", "overturning")
+
+
+def motion_class(label: str) -> str:
+    """The motion class of a DOF label: torsional (rz, split tau), lateral (x, y, radial and
+    tangential translations of splits and pinions), axial (z), overturning (rx, ry)."""
+    dof = label.split(".", 1)[1]
+    if dof in ("rz", "tau"):
+        return "torsional"
+    if dof in ("rx", "ry"):
+        return "overturning"
+    if dof == "z":
+        return "axial"
+    return "lateral"
+
+
+_TRAILING_NUMBER = re.compile(r"\d+$")
+
+GROUP_NAMES = {
+    "split": "splits",
+    "center": "center block",
+    "ring": "ring gear",
+    "shell": "support shell",
+    "pinion": "pinions",
+    "motor": "motors",
+    "beam": "main beam",
+    "cylinder": "cylinders",
+    "gripper": "grippers",
+}
+
+
+def body_group(body: str) -> str:
+    """Group of a body name: ``pinion3`` -> ``pinion``; a body with no number is its own group."""
+    return _TRAILING_NUMBER.sub("", body) or body
+
+
+@dataclass(frozen=True)
+class ModalResult:
+    """Natural frequencies and mass-normalized modes with their energy distribution.
+
+    ``shapes[:, k]`` is mode k (0-based here; 1-based ``index`` in tables and JSON).
+    """
+
+    dofs: tuple[str, ...]
+    eigenvalues: np.ndarray
+    shapes: np.ndarray
+    rigid: np.ndarray
+    mass: np.ndarray = field(repr=False)
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.eigenvalues)
+
+    @cached_property
+    def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies in Hz, ascending; rigid modes reported as exactly 0."""
+        w2 = np.where(self.rigid, 0.0, np.clip(self.eigenvalues, 0.0, None))
+        return np.sqrt(w2) / (2 * math.pi)
+
+    @cached_property
+    def bodies(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(label.split(".", 1)[0] for label in self.dofs))
+
+    @cached_property
+    def energy_by_dof(self) -> pd.DataFrame:
+        """Kinetic-energy fraction: rows = modes (index from 1), columns = DOF labels."""
+        e = self.shapes * (self.mass @ self.shapes)
+        e = e / e.sum(axis=0, keepdims=True)
+        return pd.DataFrame(e.T, index=pd.RangeIndex(1, self.n_modes + 1, name="mode"),
+                            columns=list(self.dofs))
+
+    @cached_property
+    def energy_by_body(self) -> pd.DataFrame:
+        """Kinetic-energy fraction per body (rows = modes, columns = bodies)."""
+        owners = [label.split(".", 1)[0] for label in self.dofs]
+        return self.energy_by_dof.T.groupby(owners, sort=False).sum().T[list(self.bodies)]
+
+    @cached_property
+    def energy_by_group(self) -> pd.DataFrame:
+        """Kinetic-energy fraction per body group (splits, pinions, motors, ... together)."""
+        by_body = self.energy_by_body
+        groups = [body_group(b) for b in by_body.columns]
+        return by_body.T.groupby(groups, sort=False).sum().T
+
+    @cached_property
+    def energy_by_class(self) -> pd.DataFrame:
+        """Kinetic-energy fraction per motion class (torsional, lateral, axial, overturning)."""
+        classes = [motion_class(label) for label in self.dofs]
+        out = self.energy_by_dof.T.groupby(classes).sum().T
+        return out.reindex(columns=list(MOTION_CLASSES), fill_value=0.0)
+
+    @cached_property
+    def classes(self) -> tuple[str, ...]:
+        """A label per mode, e.g. ``"torsional: motors"`` or ``"lateral: center block, ring gear"``."""
+        labels = []
+        by_class, by_group = self.energy_by_class.to_numpy(), self.energy_by_group
+        names = list(by_group.columns)
+        for k in range(self.n_modes):
+            if self.rigid[k]:
+                labels.append("rigid body: " + ("drive rotation" if by_class[k, 0] > 0.5 else "free"))
+                continue
+            motion = MOTION_CLASSES[int(np.argmax(by_class[k]))]
+            row = by_group.iloc[k].to_numpy()
+            order = np.argsort(row)[::-1]
+            main = [names[i] for i in order[:3] if row[i] >= 0.2] or [names[order[0]]]
+            labels.append(f"{motion}: " + ", ".join(GROUP_NAMES.get(g, g) for g in main))
+        return tuple(labels)
+
+    def table(self, n: int | None = None) -> pd.DataFrame:
+        """Frequency table: mode, Hz, rigid, class, dominant body and its energy fraction."""
+        by_body = self.energy_by_body
+        top = by_body.idxmax(axis=1)
+        rows = {
+            "frequency_hz": self.frequencies_hz,
+            "rigid": self.rigid,
+            "class": self.classes,
+            "dominant_body": top.to_numpy(),
+            "dominant_fraction": by_body.max(axis=1).to_numpy(),
+        }
+        frame = pd.DataFrame(rows, index=pd.RangeIndex(1, self.n_modes + 1, name="mode"))
+        return frame if n is None else frame.head(n)
+
+    def to_xarray(self):
+        """An :class:`xarray.Dataset` with frequencies, shapes and energy fractions."""
+        import xarray as xr
+
+        modes = np.arange(1, self.n_modes + 1)
+        return xr.Dataset(
+            {
+                "frequency": ("mode", self.frequencies_hz, {"units": "Hz"}),
+                "rigid": ("mode", self.rigid),
+                "shape": (("dof", "mode"), self.shapes, {"normalization": "mass"}),
+                "energy": (("mode", "dof"), self.energy_by_dof.to_numpy()),
+                "energy_body": (("mode", "body"), self.energy_by_body.to_numpy()),
+            },
+            coords={"mode": modes, "dof": list(self.dofs), "body": list(self.bodies),
+                    "class": ("mode", list(self.classes))},
+        )
+
+    def mode_records(self, n: int | None = None) -> list[dict]:
+        """JSON-ready records per mode (INTERFACE.md ``modes``)."""
+        count = self.n_modes if n is None else min(n, self.n_modes)
+        by_body, by_dof, by_class = self.energy_by_body, self.energy_by_dof, self.energy_by_class
+        out = []
+        for k in range(count):
+            out.append({
+                "index": k + 1,
+                "frequency_hz": float(self.frequencies_hz[k]),
+                "rigid": bool(self.rigid[k]),
+                "class": self.classes[k],
+                "energy_by_class": {c: float(v) for c, v in by_class.iloc[k].items()},
+                "energy_by_body": {b: float(v) for b, v in by_body.iloc[k].items()},
+                "energy_by_dof": {d: float(v) for d, v in by_dof.iloc[k].items()},
+            })
+        return out
+
+
+def modal_analysis(matrices: Matrices) -> ModalResult:
+    """All natural frequencies and mass-normalized modes of ``matrices`` (M, K)."""
+    M, K = matrices.M, matrices.K
+    w2, phi = sla.eigh(K, M)
+    scale = max(float(np.max(np.abs(w2))), 1e-300)
+    rigid = w2 <= RIGID_TOLERANCE * scale
+    # eigh returns M-orthonormal vectors; fix the sign so the largest component is positive
+    big = np.argmax(np.abs(phi), axis=0)
+    phi = phi * np.sign(phi[big, np.arange(phi.shape[1])])
+    return ModalResult(dofs=matrices.dofs, eigenvalues=w2, shapes=phi, rigid=rigid, mass=M)

@@ -1,0 +1,627 @@
+"""Fast Newmark-beta integration of a linear system with a time-varying low-rank mesh stiffness.
+
+The equation of motion, written about a static equilibrium ``x_s`` (MODEL.md §4, §9), is::
+
+    M y'' + C y' + K(t) y = f(t) - sum_j dk_j(t) p_j g_j + sum_j k_j(t) e_j(t) g_j
+
+with ``K(t) = K_base + sum_j dk_j(t) g_j g_j^T``, ``dk_j(t) = k_j(t) - k_mean_j`` (``K_base``
+already contains the mean mesh stiffness ``k_mean_j g_j g_j^T``), ``p_j = g_j^T x_s`` the static
+mesh deflection (the "preload") and ``e_j(t)`` the optional static transmission error.
+
+The mesh stiffness is a rectangular wave: mesh ``j`` is in double-tooth contact (``k_high_j``) when
+``frac(f_m t + phase_j) < duty_j`` and in single contact (``k_low_j``) otherwise. The combined
+contact state (a bitmask over the meshes) is a function of time alone and takes at most ``2 m``
+distinct values, so the integrator caches one explicit inverse of the effective stiffness
+``K_hat = K(t) + a0 M + a1 C`` per contact state that actually occurs (built lazily, between
+chunks of steps) together with the state's constant parametric force. The time-varying stiffness
+is therefore treated exactly: no lag, no per-step re-assembly, no per-step factorization.
+
+Newmark in the standard form (the source paper's Eqs. 23-27 swap beta and gamma)::
+
+    a0 = 1/(beta dt^2), a1 = gamma/(beta dt), a2 = 1/(beta dt), a3 = 1/(2 beta) - 1,
+    a4 = gamma/beta - 1, a5 = dt (gamma/(2 beta) - 1)
+    F_hat = F_{n+1} + M (a0 x + a2 v + a3 a) + C (a1 x + a4 v + a5 a)
+    K_hat(t_{n+1}) x_{n+1} = F_hat
+    a_{n+1} = a0 (x_{n+1} - x) - a2 v - a3 a
+    v_{n+1} = v + dt ((1 - gamma) a + gamma a_{n+1})
+
+The per-step work (numba, one core) is an O(n) update with the diagonal of M (or a CSR product
+when M is not diagonal), a CSR product with C and one dense product with the cached inverse.
+
+Units: SI throughout (s, m or rad, N or N*m, kg, N/m); rows of all arrays are time steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "MeshVariation",
+    "NewmarkResult",
+    "NonFiniteResponse",
+    "integrate",
+]
+
+ForceCallable = Callable[[int, int], np.ndarray]
+"""``force(i_start, i_stop)`` -> rows of the force at steps ``i_start .. i_stop - 1``."""
+
+_MAX_MESHES = 62  # contact states are packed into an int64 bitmask
+
+
+class NonFiniteResponse(FloatingPointError):
+    """The response became NaN or infinite.
+
+    Attributes: ``dof_index`` (the lowest DOF index whose displacement, velocity or acceleration
+    is not finite at the first failing step), ``time`` (s), ``step`` (step index from ``t0``) and
+    ``partial`` (a :class:`NewmarkResult` holding the output rows before the failure).
+    """
+
+    def __init__(self, message: str, *, dof_index: int, time: float, step: int,
+                 partial: NewmarkResult | None = None):
+        super().__init__(message)
+        self.dof_index = dof_index
+        self.time = time
+        self.step = step
+        self.partial = partial
+
+
+def _as_float_array(value: object, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    arr = np.array(value, dtype=np.float64, copy=True)
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: values must be finite")
+    return arr
+
+
+@dataclass(frozen=True)
+class MeshVariation:
+    """The time-varying part of the gear-mesh stiffness: ``m`` rank-one terms ``k_j(t) g_j g_j^T``.
+
+    Attributes (SI):
+        vectors: ``(m, n)``, row ``j`` is mesh ``j``'s deflection vector ``g_j`` (``delta_j = g_j @ y``).
+        k_mean: ``(m,)`` N/m, the mean stiffness already contained in ``K_base``.
+        k_high: ``(m,)`` N/m, double-tooth-contact stiffness.
+        k_low: ``(m,)`` N/m, single-tooth-contact stiffness.
+        frequency_hz: mesh frequency ``f_m`` (Hz), common to all meshes (>= 0).
+        duty: ``(m,)`` fraction of the mesh period in double contact (contact ratio - 1), in [0, 1].
+        phase: ``(m,)`` phase offset in mesh periods, in [0, 1).
+        preload: ``(m,)`` m, static mesh deflection ``p_j = g_j^T x_s`` of the equilibrium the
+            motion is measured from (zeros when integrating about the unloaded state). It gives the
+            parametric force ``-dk_j(t) p_j g_j``.
+        te_amplitude: m, amplitude ``e0`` of the static transmission error
+            ``e_j(t) = e0 sin(2 pi (f_m t + phase_j))``, which adds the force ``+k_j(t) e_j(t) g_j``.
+
+    Mesh ``j`` is in double contact at time ``t`` iff ``frac(f_m t + phase_j) < duty_j``.
+    """
+
+    vectors: np.ndarray
+    k_mean: np.ndarray
+    k_high: np.ndarray
+    k_low: np.ndarray
+    frequency_hz: float
+    duty: np.ndarray
+    phase: np.ndarray
+    preload: np.ndarray
+    te_amplitude: float = 0.0
+
+    def __post_init__(self) -> None:
+        g = _as_float_array(self.vectors, "mesh.vectors")
+        if g.ndim != 2:
+            raise ValueError(f"mesh.vectors: expected a 2-D (m, n) array, got shape {g.shape}")
+        m = g.shape[0]
+        if m > _MAX_MESHES:
+            raise ValueError(f"mesh.vectors: at most {_MAX_MESHES} meshes are supported, got {m}")
+        object.__setattr__(self, "vectors", g)
+        for name in ("k_mean", "k_high", "k_low", "duty", "phase", "preload"):
+            object.__setattr__(self, name, _as_float_array(getattr(self, name), f"mesh.{name}", (m,)))
+        f = float(self.frequency_hz)
+        if not (math.isfinite(f) and f >= 0.0):
+            raise ValueError(f"mesh.frequency_hz: must be finite and >= 0, got {self.frequency_hz}")
+        object.__setattr__(self, "frequency_hz", f)
+        e0 = float(self.te_amplitude)
+        if not math.isfinite(e0):
+            raise ValueError("mesh.te_amplitude: must be finite")
+        object.__setattr__(self, "te_amplitude", e0)
+        if np.any((self.duty < 0.0) | (self.duty > 1.0)):
+            raise ValueError(f"mesh.duty: must lie in [0, 1], got {self.duty}")
+        if np.any((self.phase < 0.0) | (self.phase >= 1.0)):
+            raise ValueError(f"mesh.phase: must lie in [0, 1), got {self.phase}")
+        for arr in (self.vectors, self.k_mean, self.k_high, self.k_low, self.duty, self.phase,
+                    self.preload):
+            arr.setflags(write=False)
+
+    @classmethod
+    def rectangular(cls, vectors: np.ndarray, k_mean: np.ndarray, *, frequency_hz: float,
+                    contact_ratio: float | np.ndarray = 1.6, ratio_low_high: float = 0.6,
+                    phase: np.ndarray | None = None, preload: np.ndarray | None = None,
+                    te_amplitude: float = 0.0) -> MeshVariation:
+        """Rectangular wave with the given mean: ``duty = contact_ratio - 1`` and
+        ``k_low = ratio_low_high * k_high`` with ``duty k_high + (1 - duty) k_low = k_mean``.
+        """
+        g = np.atleast_2d(np.asarray(vectors, dtype=np.float64))
+        m = g.shape[0]
+        k_mean = np.broadcast_to(np.asarray(k_mean, dtype=np.float64), (m,))
+        duty = np.broadcast_to(np.asarray(contact_ratio, dtype=np.float64) - 1.0, (m,))
+        if not 0.0 < ratio_low_high <= 1.0:
+            raise ValueError(f"ratio_low_high: must lie in (0, 1], got {ratio_low_high}")
+        k_high = k_mean / (duty + (1.0 - duty) * ratio_low_high)
+        return cls(vectors=g, k_mean=k_mean, k_high=k_high, k_low=ratio_low_high * k_high,
+                   frequency_hz=frequency_hz, duty=duty,
+                   phase=np.zeros(m) if phase is None else phase,
+                   preload=np.zeros(m) if preload is None else preload, te_amplitude=te_amplitude)
+
+    @property
+    def n_meshes(self) -> int:
+        return int(self.vectors.shape[0])
+
+    def _cycle(self, t: np.ndarray) -> np.ndarray:
+        """``frac(f_m t + phase_j)``, shape ``(len(t), m)``."""
+        u = np.asarray(t, dtype=np.float64).reshape(-1, 1) * self.frequency_hz + self.phase
+        return u - np.floor(u)
+
+    def contact(self, t: np.ndarray) -> np.ndarray:
+        """Boolean ``(len(t), m)``: True where mesh ``j`` is in double contact at ``t`` (s)."""
+        return self._cycle(t) < self.duty
+
+    def stiffness_at(self, t: np.ndarray) -> np.ndarray:
+        """Mesh stiffness ``k_j(t)`` (N/m), shape ``(len(t), m)``, at times ``t`` (s)."""
+        return np.where(self.contact(t), self.k_high, self.k_low)
+
+    def transmission_error_at(self, t: np.ndarray) -> np.ndarray:
+        """Static transmission error ``e_j(t)`` (m), shape ``(len(t), m)``."""
+        return self.te_amplitude * np.sin(2.0 * np.pi * self._cycle(t))
+
+    def mesh_force_at(self, t: np.ndarray) -> np.ndarray:
+        """Scalar mesh forcing per mesh (N), ``-dk_j(t) p_j + k_j(t) e_j(t)``, ``(len(t), m)``.
+
+        The generalized force is ``mesh_force_at(t) @ vectors``.
+        """
+        k = self.stiffness_at(t)
+        out = -(k - self.k_mean) * self.preload
+        if self.te_amplitude != 0.0:
+            out = out + k * self.transmission_error_at(t)
+        return out
+
+    def stiffness_matrix_at(self, K_base: np.ndarray, t: float) -> np.ndarray:
+        """``K(t) = K_base + sum_j dk_j(t) g_j g_j^T`` (dense), for checks and references."""
+        dk = self.stiffness_at(np.array([t]))[0] - self.k_mean
+        return np.asarray(K_base, dtype=np.float64) + self.vectors.T @ (dk[:, None] * self.vectors)
+
+    def _codes(self, bits: np.ndarray) -> np.ndarray:
+        weights = np.left_shift(np.int64(1), np.arange(self.n_meshes, dtype=np.int64))
+        return (bits.astype(np.int64) * weights).sum(axis=1)
+
+
+@dataclass
+class NewmarkResult:
+    """Output of :func:`integrate`.
+
+    ``time`` (s), ``displacement``/``velocity``/``acceleration`` (rows per kept step, SI units of
+    the DOFs) hold step 0 and every ``output_every``-th step. ``x_final``, ``v_final``,
+    ``a_final`` are the state at ``t_final`` (the last step, kept or not); pass
+    :meth:`continuation` to :func:`integrate` to go on. ``steps`` is the number of steps taken,
+    ``factorizations`` the number of distinct contact states whose ``K_hat`` was inverted.
+    """
+
+    time: np.ndarray
+    displacement: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray | None
+    x_final: np.ndarray
+    v_final: np.ndarray
+    a_final: np.ndarray
+    t_final: float
+    steps: int
+    factorizations: int
+    step_indices: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
+
+    def continuation(self) -> dict[str, object]:
+        """Keyword arguments ``x0, v0, a0, t0`` that continue this run in :func:`integrate`."""
+        return {"x0": self.x_final.copy(), "v0": self.v_final.copy(), "a0": self.a_final.copy(),
+                "t0": self.t_final}
+
+
+# --------------------------------------------------------------------------------------------
+# numba kernel
+# --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath=False, nogil=True, boundscheck=False)
+def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, gvec,
+                   m_diag, m_is_diag, m_ptr, m_idx, m_val, c_ptr, c_idx, c_val,
+                   c0, c1, c2, c3, c4, c5, dt, gamma, out_every, out_x, out_v, out_a,
+                   store_a, wk):
+    """Advance (x, v, a) in place through rows ``k_first .. len(F)-1`` of this chunk.
+
+    Row ``k`` of ``F``/``slots``/``te_coef`` belongs to global step ``step0 + k``. Returns -1 when
+    done, else the chunk row of the first step whose state is not finite (that state is left in
+    x, v, a).
+    """
+    n = x.shape[0]
+    nm = gvec.shape[0]
+    use_te = te_coef.shape[0] > 0
+    w = wk[0]
+    u = wk[1]
+    fh = wk[2]
+    xn = wk[3]
+    for k in range(k_first, F.shape[0]):
+        s = slots[k]
+        fs = fstate[s]
+        frow = F[k]
+        for i in range(n):
+            w[i] = c0 * x[i] + c2 * v[i] + c3 * a[i]
+            u[i] = c1 * x[i] + c4 * v[i] + c5 * a[i]
+        # F_hat = F + f_state + M w + C u (+ TE force)
+        if m_is_diag:
+            for i in range(n):
+                fh[i] = frow[i] + fs[i] + m_diag[i] * w[i]
+        else:
+            for i in range(n):
+                acc = frow[i] + fs[i]
+                for p in range(m_ptr[i], m_ptr[i + 1]):
+                    acc += m_val[p] * w[m_idx[p]]
+                fh[i] = acc
+        for i in range(n):
+            acc = fh[i]
+            for p in range(c_ptr[i], c_ptr[i + 1]):
+                acc += c_val[p] * u[c_idx[p]]
+            fh[i] = acc
+        if use_te:
+            for j in range(nm):
+                cj = te_coef[k, j]
+                gj = gvec[j]
+                for i in range(n):
+                    fh[i] += cj * gj[i]
+        # x_{n+1} = K_hat^-1 F_hat as column axpys of the stored transpose (vectorizes).
+        kt = kinv_t[s]
+        for i in range(n):
+            xn[i] = 0.0
+        j = 0
+        while j + 4 <= n:
+            f0 = fh[j]
+            f1 = fh[j + 1]
+            f2 = fh[j + 2]
+            f3 = fh[j + 3]
+            r0 = kt[j]
+            r1 = kt[j + 1]
+            r2 = kt[j + 2]
+            r3 = kt[j + 3]
+            for i in range(n):
+                xn[i] += (r0[i] * f0 + r1[i] * f1) + (r2[i] * f2 + r3[i] * f3)
+            j += 4
+        while j < n:
+            fj = fh[j]
+            rj = kt[j]
+            for i in range(n):
+                xn[i] += rj[i] * fj
+            j += 1
+        bad = 0.0
+        for i in range(n):
+            an = c0 * (xn[i] - x[i]) - c2 * v[i] - c3 * a[i]
+            v[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * an)
+            a[i] = an
+            x[i] = xn[i]
+            bad += (x[i] + v[i] + an) * 0.0
+        if bad != 0.0:  # NaN (or inf * 0) somewhere
+            return k
+        step = step0 + k
+        if step % out_every == 0:
+            r = step // out_every
+            for i in range(n):
+                out_x[r, i] = x[i]
+                out_v[r, i] = v[i]
+            if store_a:
+                for i in range(n):
+                    out_a[r, i] = a[i]
+    return -1
+
+
+# --------------------------------------------------------------------------------------------
+# input handling
+# --------------------------------------------------------------------------------------------
+
+
+def _dense_matrix(A: object, name: str) -> np.ndarray:
+    if hasattr(A, "toarray"):  # scipy.sparse
+        A = A.toarray()  # type: ignore[union-attr]
+    arr = np.array(A, dtype=np.float64, copy=True)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        raise ValueError(f"{name}: expected a square 2-D matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: entries must be finite")
+    scale = float(np.max(np.abs(arr))) if arr.size else 0.0
+    asym = float(np.max(np.abs(arr - arr.T))) if arr.size else 0.0
+    if asym > 1e-10 * scale:
+        i, j = np.unravel_index(int(np.argmax(np.abs(arr - arr.T))), arr.shape)
+        raise ValueError(f"{name}: must be symmetric; |{name}[{i},{j}] - {name}[{j},{i}]| = "
+                         f"{asym:.3g} (largest entry {scale:.3g})")
+    return 0.5 * (arr + arr.T)
+
+
+def _csr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows, cols = np.nonzero(A)
+    ptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
+    np.add.at(ptr, rows + 1, 1)
+    return np.cumsum(ptr), cols.astype(np.int64), np.ascontiguousarray(A[rows, cols])
+
+
+def _check_int(value: object, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name}: must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def _check_float(value: object, name: str) -> float:
+    try:
+        out = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return out
+
+
+def _check_force_rows(rows: np.ndarray, i_start: int, n: int, t0: float, dt: float) -> np.ndarray:
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or rows.shape[1] != n:
+        raise ValueError(f"force: rows {i_start}..: expected shape (rows, {n}), got {rows.shape}")
+    if not np.all(np.isfinite(rows)):
+        r, c = np.argwhere(~np.isfinite(rows))[0]
+        raise ValueError(f"force: not finite at step {i_start + r} (t = {t0 + (i_start + r) * dt:.6g}"
+                         f" s), DOF {c}")
+    return rows
+
+
+class _StateCache:
+    """Lazily built per-contact-state inverse of K_hat and parametric force."""
+
+    def __init__(self, K_hat_base: np.ndarray, mesh: MeshVariation | None, n: int):
+        self.K_hat_base = K_hat_base
+        self.mesh = mesh
+        self.n = n
+        self.codes: dict[int, int] = {}
+        cap = 4 if mesh is None else 2 * mesh.n_meshes + 2
+        self.kinv_t = np.zeros((cap, n, n))
+        self.fstate = np.zeros((cap, n))
+
+    @property
+    def count(self) -> int:
+        return len(self.codes)
+
+    def _add(self, code: int) -> int:
+        slot = len(self.codes)
+        if slot == self.kinv_t.shape[0]:
+            grow = self.kinv_t.shape[0]
+            self.kinv_t = np.concatenate([self.kinv_t, np.zeros((grow, self.n, self.n))])
+            self.fstate = np.concatenate([self.fstate, np.zeros((grow, self.n))])
+        K_hat = self.K_hat_base.copy()
+        mesh = self.mesh
+        if mesh is not None and mesh.n_meshes:
+            bits = ((code >> np.arange(mesh.n_meshes)) & 1).astype(bool)
+            dk = np.where(bits, mesh.k_high, mesh.k_low) - mesh.k_mean
+            g = mesh.vectors
+            K_hat += g.T @ (dk[:, None] * g)
+            self.fstate[slot] = -(dk * mesh.preload) @ g
+        try:
+            inv = np.linalg.inv(K_hat)
+        except np.linalg.LinAlgError:
+            raise ValueError(f"K_hat = K + a0 M + a1 C is singular in contact state {code:#x}; "
+                             "check K, M, C and dt") from None
+        if not np.all(np.isfinite(inv)):
+            raise ValueError(f"K_hat is numerically singular in contact state {code:#x}")
+        self.kinv_t[slot] = inv.T
+        self.codes[code] = slot
+        return slot
+
+    def slots_for(self, codes: np.ndarray) -> np.ndarray:
+        uniq, inverse = np.unique(codes, return_inverse=True)
+        lookup = np.empty(len(uniq), dtype=np.int64)
+        for i, code in enumerate(uniq.tolist()):
+            slot = self.codes.get(code)
+            lookup[i] = self._add(code) if slot is None else slot
+        return lookup[inverse.ravel()]
+
+
+def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
+              force: np.ndarray | ForceCallable, dt: float, n_steps: int, *,
+              mesh: MeshVariation | None = None, beta: float = 0.25, gamma: float = 0.5,
+              x0: np.ndarray | None = None, v0: np.ndarray | None = None,
+              a0: np.ndarray | None = None, t0: float = 0.0, output_every: int = 1,
+              chunk_steps: int = 65536, store_acceleration: bool = False,
+              on_chunk: Callable[[int, int], None] | None = None) -> NewmarkResult:
+    """Integrate ``M y'' + C y' + K(t) y = f(t) (+ mesh forcing)`` with Newmark-beta.
+
+    Args:
+        M, C, K_base: ``(n, n)`` symmetric mass (kg, kg*m^2), damping and stiffness matrices
+            (dense arrays or scipy.sparse). M must be positive definite. ``K_base`` contains the
+            mean mesh stiffness; ``mesh`` adds the variation about it.
+        force: the external force (N, N*m): an ``(n_steps + 1, n)`` array whose row ``i`` is the
+            force at ``t0 + i dt``, or a callable ``force(i_start, i_stop)`` returning the rows of
+            steps ``i_start .. i_stop - 1`` (called in chunks of ``chunk_steps`` rows, in order).
+        dt: time step (s), > 0. Step ``i`` is at ``t0 + i dt``.
+        n_steps: number of steps (>= 0).
+        mesh: time-varying mesh stiffness (and its parametric/TE forcing), or None for constant K.
+        beta, gamma: Newmark parameters, ``0 < beta <= 1/2``, ``1/2 <= gamma <= 1``. The default
+            average acceleration (1/4, 1/2) is unconditionally stable and non-dissipative;
+            ``2 beta < gamma`` is only conditionally stable.
+        x0, v0: initial displacement and velocity (default zero), about the static equilibrium.
+        a0: initial acceleration; by default from the equation of motion at ``t0``,
+            ``M^-1 (f(t0) + f_mesh(t0) - C v0 - K(t0) x0)``. Pass the previous ``a_final``
+            (see :meth:`NewmarkResult.continuation`) to continue a run exactly.
+        t0: initial time (s).
+        output_every: keep step 0 and every ``output_every``-th step in the output arrays.
+        chunk_steps: steps per kernel call (force rows requested at a time); does not change
+            the result.
+        store_acceleration: also keep the acceleration of the output steps.
+        on_chunk: progress callback ``on_chunk(done_steps, n_steps)`` after each chunk.
+
+    Returns:
+        :class:`NewmarkResult`.
+
+    Raises:
+        ValueError: bad inputs (shapes, symmetry, dt, beta/gamma, non-finite force, singular K_hat).
+        NonFiniteResponse: the state became NaN/inf; carries ``dof_index`` and ``time``.
+    """
+    Md = _dense_matrix(M, "M")
+    n = Md.shape[0]
+    Cd = _dense_matrix(C, "C")
+    Kd = _dense_matrix(K_base, "K_base")
+    if Cd.shape != (n, n) or Kd.shape != (n, n):
+        raise ValueError(f"M, C, K_base must have the same shape; got {Md.shape}, {Cd.shape}, "
+                         f"{Kd.shape}")
+    dt = _check_float(dt, "dt")
+    if dt <= 0.0:
+        raise ValueError(f"dt: must be > 0, got {dt}")
+    n_steps = _check_int(n_steps, "n_steps", 0)
+    output_every = _check_int(output_every, "output_every", 1)
+    chunk_steps = _check_int(chunk_steps, "chunk_steps", 1)
+    beta = _check_float(beta, "beta")
+    gamma = _check_float(gamma, "gamma")
+    if not 0.0 < beta <= 0.5:
+        raise ValueError(f"beta: must lie in (0, 0.5], got {beta}")
+    if not 0.5 <= gamma <= 1.0:
+        raise ValueError(f"gamma: must lie in [0.5, 1], got {gamma}")
+    t0 = _check_float(t0, "t0")
+    x = np.zeros(n) if x0 is None else _as_float_array(x0, "x0", (n,))
+    v = np.zeros(n) if v0 is None else _as_float_array(v0, "v0", (n,))
+    if mesh is not None:
+        if not isinstance(mesh, MeshVariation):
+            raise ValueError(f"mesh: expected a MeshVariation or None, got {type(mesh).__name__}")
+        if mesh.vectors.shape[1] != n:
+            raise ValueError(f"mesh.vectors: expected {n} columns (DOFs), got "
+                             f"{mesh.vectors.shape[1]}")
+        if mesh.n_meshes == 0:
+            mesh = None
+
+    m_diag = np.ascontiguousarray(np.diag(Md))
+    m_is_diag = bool(np.count_nonzero(Md - np.diag(m_diag)) == 0)
+    if m_is_diag:
+        if np.any(m_diag <= 0.0):
+            raise ValueError(f"M: must be positive definite; diagonal entry {int(np.argmin(m_diag))}"
+                             f" is {m_diag.min():.3g}")
+        m_ptr, m_idx, m_val = np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    else:
+        try:
+            np.linalg.cholesky(Md)
+        except np.linalg.LinAlgError:
+            raise ValueError("M: must be symmetric positive definite") from None
+        m_ptr, m_idx, m_val = _csr(Md)
+    c_ptr, c_idx, c_val = _csr(Cd)
+
+    if callable(force):
+        force_fn: ForceCallable = force
+        force_arr = None
+    else:
+        force_arr = np.ascontiguousarray(force, dtype=np.float64)
+        if force_arr.shape != (n_steps + 1, n):
+            raise ValueError(f"force: expected shape (n_steps + 1, n) = {(n_steps + 1, n)}, "
+                             f"got {force_arr.shape}")
+
+        def force_fn(i_start: int, i_stop: int) -> np.ndarray:
+            return force_arr[i_start:i_stop]
+
+    c0 = 1.0 / (beta * dt * dt)
+    c1 = gamma / (beta * dt)
+    c2 = 1.0 / (beta * dt)
+    c3 = 1.0 / (2.0 * beta) - 1.0
+    c4 = gamma / beta - 1.0
+    c5 = dt * (gamma / (2.0 * beta) - 1.0)
+
+    cache = _StateCache(Kd + c0 * Md + c1 * Cd, mesh, n)
+    use_te = mesh is not None and mesh.te_amplitude != 0.0
+    m_count = 0 if mesh is None else mesh.n_meshes
+    gvec = np.zeros((0, n)) if mesh is None else np.ascontiguousarray(mesh.vectors)
+    no_te = np.zeros((0, max(m_count, 1)))
+
+    n_out = n_steps // output_every + 1
+    out_x = np.empty((n_out, n))
+    out_v = np.empty((n_out, n))
+    out_a = np.empty((n_out, n)) if store_acceleration else np.empty((0, n))
+    wk = np.empty((4, n))
+
+    def chunk_terms(i_start: int, i_stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per-step contact-state slots and TE coefficients for steps i_start..i_stop-1."""
+        if mesh is None:
+            return np.zeros(i_stop - i_start, np.int64), no_te
+        t = t0 + np.arange(i_start, i_stop, dtype=np.float64) * dt
+        bits = mesh.contact(t)
+        slots = cache.slots_for(mesh._codes(bits))
+        if use_te:
+            k = np.where(bits, mesh.k_high, mesh.k_low)
+            te = np.ascontiguousarray(k * mesh.transmission_error_at(t))
+        else:
+            te = no_te
+        return slots, te
+
+    def fail(step: int, xs: np.ndarray, vs: np.ndarray, as_: np.ndarray) -> NonFiniteResponse:
+        bad = ~(np.isfinite(xs) & np.isfinite(vs) & np.isfinite(as_))
+        dof = int(np.flatnonzero(bad)[0]) if bad.any() else 0
+        t_bad = t0 + step * dt
+        rows = (step - 1) // output_every + 1
+        partial = NewmarkResult(
+            time=t0 + np.arange(rows) * output_every * dt, displacement=out_x[:rows],
+            velocity=out_v[:rows], acceleration=out_a[:rows] if store_acceleration else None,
+            x_final=xs, v_final=vs, a_final=as_, t_final=t_bad, steps=step,
+            factorizations=cache.count, step_indices=np.arange(rows) * output_every)
+        return NonFiniteResponse(
+            f"the response became non-finite at DOF {dof} at t = {t_bad:.9g} s (step {step}); "
+            "the system or the time step is unstable, or the loads are too large",
+            dof_index=dof, time=t_bad, step=step, partial=partial)
+
+    # step 0: initial acceleration from the equation of motion
+    first_stop = min(chunk_steps, n_steps + 1)
+    F = _check_force_rows(force_fn(0, first_stop), 0, n, t0, dt)
+    if F.shape[0] != first_stop:
+        raise ValueError(f"force(0, {first_stop}): expected {first_stop} rows, got {F.shape[0]}")
+    slots, te = chunk_terms(0, first_stop)
+    if a0 is None:
+        s0 = int(slots[0])
+        rhs = F[0] + cache.fstate[s0] - Cd @ v - Kd @ x
+        if mesh is not None:
+            dk = mesh.stiffness_at(np.array([t0]))[0] - mesh.k_mean
+            rhs -= mesh.vectors.T @ (dk * (mesh.vectors @ x))
+            if use_te:
+                rhs += mesh.vectors.T @ te[0]
+        a = np.linalg.solve(Md, rhs) if not m_is_diag else rhs / m_diag
+    else:
+        a = _as_float_array(a0, "a0", (n,))
+    out_x[0] = x
+    out_v[0] = v
+    if store_acceleration:
+        out_a[0] = a
+    if not (np.all(np.isfinite(a))):
+        raise fail(0, x, v, a)
+
+    i_start, i_stop = 0, first_stop
+    while True:
+        status = _newmark_chunk(x, v, a, F, 1 if i_start == 0 else 0, i_start, slots,
+                                cache.kinv_t, cache.fstate, te, gvec, m_diag, m_is_diag,
+                                m_ptr, m_idx, m_val, c_ptr, c_idx, c_val,
+                                c0, c1, c2, c3, c4, c5, dt, gamma, output_every,
+                                out_x, out_v, out_a, store_acceleration, wk)
+        if status >= 0:
+            raise fail(i_start + int(status), x.copy(), v.copy(), a.copy())
+        if on_chunk is not None and i_stop > 1:
+            on_chunk(i_stop - 1, n_steps)
+        if i_stop > n_steps:
+            break
+        i_start, i_stop = i_stop, min(i_stop + chunk_steps, n_steps + 1)
+        F = _check_force_rows(force_fn(i_start, i_stop), i_start, n, t0, dt)
+        if F.shape[0] != i_stop - i_start:
+            raise ValueError(f"force({i_start}, {i_stop}): expected {i_stop - i_start} rows, "
+                             f"got {F.shape[0]}")
+        slots, te = chunk_terms(i_start, i_stop)
+
+    idx = np.arange(n_out, dtype=np.int64) * output_every
+    return NewmarkResult(
+        time=t0 + idx * dt, displacement=out_x, velocity=out_v,
+        acceleration=out_a if store_acceleration else None, x_final=x, v_final=v, a_final=a,
+        t_final=t0 + n_steps * dt, steps=n_steps, factorizations=cache.count, step_indices=idx)

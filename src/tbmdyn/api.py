@@ -1,0 +1,96 @@
+"""High-level entry points: machine file in, results objects out.
+
+These functions tie the layers together for one machine (the command line uses only them):
+``build`` compiles the machine, ``modal`` runs the modal and resonance analysis, ``static``
+the static deflection under the mean cutterhead loads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from tbmdyn.analysis.modal import ModalResult, modal_analysis
+from tbmdyn.analysis.resonance import CampbellResult, campbell, gear_frequency_table
+from tbmdyn.analysis.static import StaticResult, static_deflection
+from tbmdyn.machine.loader import load_machine
+from tbmdyn.machine.schema import Machine
+from tbmdyn.model.tbm import TBMModel, build_tbm
+
+__all__ = ["ModalReport", "build", "load_machine", "mean_load_vector", "modal", "static"]
+
+
+def build(machine: Machine) -> TBMModel:
+    """Compile ``machine``; with bearing roller geometry, linearize the bearing at the mean thrust."""
+    thrust = None
+    if machine.ring.bearing_rollers is not None:
+        from tbmdyn.excitation.loads import make_loads
+
+        thrust = float(make_loads(machine).mean_loads().resultants[0])
+    return build_tbm(machine, mean_thrust=thrust)
+
+
+@dataclass(frozen=True)
+class ModalReport:
+    """Modal analysis of a machine with its resonance check and gear frequency table."""
+
+    tbm: TBMModel
+    modes: ModalResult
+    campbell: CampbellResult
+    gears: pd.DataFrame
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.modes.frequencies_hz
+
+    def to_json_dict(self, n_modes: int | None = None) -> dict[str, Any]:
+        """The document of INTERFACE.md (``tbmdyn modal --json``)."""
+        ring = self.gears.loc["ring gear"]
+        pinion = self.gears.loc["pinion"]
+        return {
+            "machine": self.tbm.machine.name,
+            "dofs": list(self.modes.dofs),
+            "frequencies_hz": [float(f) for f in self.modes.frequencies_hz],
+            "rigid_modes": [i + 1 for i in np.flatnonzero(self.modes.rigid)],
+            "modes": self.modes.mode_records(n_modes),
+            "speed_rpm": float(ring["speed_rpm"]),
+            "mesh_frequency_hz": float(ring["mesh_frequency_hz"]),
+            "rotation_frequency_hz": float(ring["rotation_frequency_hz"]),
+            "pinion_speed_rpm": float(pinion["speed_rpm"]),
+            "pinion_rotation_frequency_hz": float(pinion["rotation_frequency_hz"]),
+            "speed_range_rpm": list(self.campbell.speed_range_rpm),
+            "resonance_margin": self.campbell.margin,
+            "speeds_to_avoid_rpm": self.campbell.speeds_to_avoid_rpm,
+            "critical_speeds": self.campbell.to_frame().to_dict(orient="records"),
+            "operating_point_warnings": [c.order + f" near mode {c.mode}"
+                                         for c in self.campbell.operating_point_warnings()],
+        }
+
+
+def modal(machine: Machine) -> ModalReport:
+    """Natural frequencies, modes, energy distribution, Table 4 and speeds to avoid."""
+    tbm = build(machine)
+    modes = modal_analysis(tbm.matrices)
+    return ModalReport(tbm=tbm, modes=modes,
+                       campbell=campbell(machine, modes.frequencies_hz, modes.rigid),
+                       gears=gear_frequency_table(machine))
+
+
+def mean_load_vector(tbm: TBMModel) -> np.ndarray:
+    """Generalized mean cutterhead load (over one revolution, no fluctuation) on the DOFs."""
+    from tbmdyn.analysis.forcing import generalized_load
+    from tbmdyn.excitation.loads import make_loads
+
+    return generalized_load(tbm, make_loads(tbm.machine).mean_loads())[0]
+
+
+def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> StaticResult:
+    """Static deflection under ``load`` (default: the mean cutterhead loads), motors balancing."""
+    tbm = machine if isinstance(machine, TBMModel) else build(machine)
+    f = mean_load_vector(tbm) if load is None else np.asarray(load, float)
+    motors = [label for label in tbm.dofs if label.startswith("motor") and label.endswith(".rz")]
+    return static_deflection(tbm.matrices, f, rigid_modes=tbm.rigid_rotation_shape()[:, None],
+                             drive_dofs=motors)

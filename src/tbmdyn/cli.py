@@ -1,0 +1,216 @@
+"""The ``tbmdyn`` command line (INTERFACE.md). Every command takes ``-c FILE`` and ``--set``.
+
+Exit status: 0 success, 2 bad input (one line naming file, key and reason), 1 internal failure.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tbmdyn.errors import InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Coupled vibration of a hard-rock TBM host system.")
+
+ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="machine TOML file "
+                                                "(default: the built-in machine)")]
+SetOpt = Annotated[list[str] | None, typer.Option("--set", help="override PATH=VALUE, repeatable")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="machine-readable JSON on stdout")]
+
+
+def _fail(message: str, code: int) -> None:
+    sys.stderr.write(f"tbmdyn: error: {message}\n")
+    raise typer.Exit(code)
+
+
+def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn InputError into exit 2 with one line, any other failure into exit 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except InputError as exc:
+            _fail(exc.message, 2)
+        except KeyboardInterrupt:
+            _fail("interrupted", 130)
+        except Exception as exc:  # noqa: BLE001 - the last line of defence
+            if os.environ.get("TBMDYN_DEBUG"):
+                raise
+            _fail(f"internal error: {exc.__class__.__name__}: {exc} (set TBMDYN_DEBUG=1 for a "
+                  "traceback)", 1)
+
+    return wrapper
+
+
+def _machine(config: Path | None, overrides: list[str] | None):
+    from tbmdyn.machine.loader import load_machine
+
+    return load_machine(config, overrides or ())
+
+
+def _console(stderr: bool = False):
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False, soft_wrap=False, width=None)
+
+
+@app.command()
+@guarded
+def init(output: Annotated[Path, typer.Option("--output", "-o", help="file to write")],
+         force: Annotated[bool, typer.Option(help="overwrite an existing file")] = False,
+         config: ConfigOpt = None, set_: SetOpt = None) -> None:
+    """Write the machine (default: the built-in one) as an editable, commented TOML file."""
+    from tbmdyn.machine.describe import commented_toml
+    from tbmdyn.output.files import write_text_atomic
+
+    if output.exists() and not force:
+        raise InputError("file exists (use --force to overwrite)", source=str(output), key="--output")
+    write_text_atomic(output, commented_toml(_machine(config, set_)))
+    _console(stderr=True).print(f"wrote {output}")
+
+
+@app.command()
+@guarded
+def params(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = False) -> None:
+    """List the resolved parameters: value, unit and provenance."""
+    from tbmdyn.machine.describe import parameter_rows, parameters_json
+
+    machine = _machine(config, set_)
+    if as_json:
+        sys.stdout.write(parameters_json(machine) + "\n")
+        return
+    from rich.table import Table
+
+    table = Table(title=f"Parameters of {machine.name}", show_lines=False)
+    for col in ("parameter", "value", "unit", "provenance"):
+        table.add_column(col, overflow="fold")
+    for row in parameter_rows(machine):
+        value = f"{row.value:.6g}" if isinstance(row.value, float) else str(row.value)
+        prov = f"[bold]{row.provenance}[/bold]" if row.flagged else row.provenance
+        table.add_row(row.path, value, row.unit, prov)
+    _console().print(table)
+
+
+@app.command()
+@guarded
+def modal(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = False,
+          n: Annotated[int | None, typer.Option("-n", help="modes to show (default 20; all in "
+                                                "--json)")] = None) -> None:
+    """Natural frequencies, mode classes, mesh/rotation frequencies and speeds to avoid."""
+    from tbmdyn import api
+
+    report = api.modal(_machine(config, set_))
+    if as_json:
+        sys.stdout.write(json.dumps(report.to_json_dict(n), indent=1) + "\n")
+        return
+    _print_modal(report, 20 if n is None else n)
+
+
+def _print_modal(report, n: int) -> None:
+    from rich.table import Table
+
+    console = _console()
+    tbm = report.tbm
+    table = Table(title=f"{tbm.machine.name}: {len(tbm.dofs)} DOFs, first {min(n, len(tbm.dofs))} "
+                  "modes")
+    for col in ("mode", "f (Hz)", "class", "dominant body", "energy"):
+        table.add_column(col, justify="right" if col in ("mode", "f (Hz)", "energy") else "left")
+    frame = report.modes.table(n)
+    for mode, row in frame.iterrows():
+        table.add_row(str(mode), f"{row.frequency_hz:.2f}", row["class"], row.dominant_body,
+                      f"{row.dominant_fraction:.0%}")
+    console.print(table)
+    gears = Table(title="Rotation and mesh frequencies (paper Table 4)")
+    for col in ("component", "teeth", "speed (rpm)", "rotation (Hz)", "mesh (Hz)"):
+        gears.add_column(col)
+    for name, row in report.gears.iterrows():
+        gears.add_row(str(name), str(int(row.teeth)), f"{row.speed_rpm:.2f}",
+                      f"{row.rotation_frequency_hz:.3f}", f"{row.mesh_frequency_hz:.2f}")
+    console.print(gears)
+    camp = report.campbell
+    lo, hi = camp.speed_range_rpm
+    speeds = ", ".join(f"{s:.2f}" for s in camp.speeds_to_avoid_rpm) or "none"
+    console.print(f"Speeds to avoid in {lo:g}-{hi:g} rpm (an order within {camp.margin:.0%} of a "
+                  f"natural frequency): {speeds}")
+    for c in camp.crossings:
+        console.print(f"  {c.speed_rpm:6.2f} rpm  {c.order:<26} mode {c.mode:>2} at "
+                      f"{c.frequency_hz:7.2f} Hz  (avoid {c.band_rpm[0]:.2f}-{c.band_rpm[1]:.2f})")
+    warn = camp.operating_point_warnings()
+    if warn:
+        console.print(f"[bold]Warning[/bold]: the operating speed {camp.operating_speed_rpm:g} rpm is "
+                      "inside an avoidance band.")
+    else:
+        console.print(f"The operating speed {camp.operating_speed_rpm:g} rpm is clear of all bands.")
+
+
+@app.command()
+@guarded
+def matrices(output: Annotated[Path, typer.Option("--output", "-o", help=".npz or .mat file")],
+             config: ConfigOpt = None, set_: SetOpt = None) -> None:
+    """Write M, C, K (SI) and the DOF labels to .npz or MATLAB .mat (by suffix)."""
+    import numpy as np
+
+    from tbmdyn import api
+    from tbmdyn.output.files import atomic_path
+
+    suffix = output.suffix.lower()
+    if suffix not in (".npz", ".mat"):
+        raise InputError("unknown format: use a .npz or .mat file name", source=str(output),
+                         key="--output")
+    tbm = api.build(_machine(config, set_))
+    mats = tbm.matrices
+    data = {"M": mats.M, "C": mats.C, "K": mats.K, "dofs": np.array(mats.dofs),
+            "mesh_vectors": tbm.mesh_vectors}
+    with atomic_path(output) as tmp:
+        if suffix == ".npz":
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **data)
+        else:
+            import scipy.io
+
+            scipy.io.savemat(tmp, {**data, "dofs": np.array(mats.dofs, dtype=object)})
+    _console(stderr=True).print(f"wrote {output} ({len(mats.dofs)} DOFs)")
+
+
+@app.command()
+@guarded
+def static(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = False) -> None:
+    """Static deflection under the mean cutterhead loads (motors balance the load torque)."""
+    from tbmdyn import api
+
+    result = api.static(_machine(config, set_))
+    if as_json:
+        doc = {"dofs": list(result.dofs), "displacement": [float(v) for v in result.displacement],
+               "motor_torque_nm": result.motor_torque, "residual": result.residual}
+        sys.stdout.write(json.dumps(doc, indent=1) + "\n")
+        return
+    from rich.table import Table
+
+    table = Table(title="Static deflection under the mean loads (mm, mrad)")
+    table.add_column("dof")
+    table.add_column("value", justify="right")
+    for label, value in zip(result.dofs, result.displacement, strict=True):
+        table.add_row(label, f"{value * 1e3:.4f}")
+    console = _console()
+    console.print(table)
+    console.print(f"motor torque per motor {result.motor_torque / 1e3:.1f} kN*m")
+
+
+def main() -> None:
+    """Entry point of the ``tbmdyn`` script."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

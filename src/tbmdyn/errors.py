@@ -1,0 +1,26 @@
+"""Errors that the command line turns into a one-line message and exit status 2."""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Bad user input: names the file (or source), the key and the reason.
+
+    ``str(err)`` is the one-line message shown to the user, ``source: key: reason``.
+    """
+
+    def __init__(self, reason: str, *, source: str | None = None, key: str | None = None):
+        self.reason = reason
+        self.source = source
+        self.key = key
+        super().__init__(self.message)
+
+    @property
+    def message(self) -> str:
+        parts = [p for p in (self.source, self.key) if p]
+        parts.append(self.reason)
+        return ": ".join(parts)
+
+    def with_source(self, source: str) -> InputError:
+        """Return a copy that names ``source`` when none is set yet."""
+        return InputError(self.reason, source=self.source or source, key=self.key)

@@ -1,0 +1,144 @@
+"""Reading a machine: TOML file (or the built-in default) plus ``--set PATH=VALUE`` overrides.
+
+All failures raise :class:`tbmdyn.errors.InputError` with one line naming the file (or
+``--set``), the key and the reason.
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from tbmdyn.errors import InputError
+from tbmdyn.machine.schema import Machine
+
+BUILTIN = "<built-in machine>"
+
+
+def load_machine(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Machine:
+    """Return the validated machine of ``path`` (``None``: the built-in default) with overrides.
+
+    ``overrides`` are ``"section.key=value"`` strings; the value is read as a TOML value
+    (``8.9e7``, ``[1, 2]``, ``"4 rpm"``) and, if that fails, as a plain string.
+    """
+    source = str(path) if path is not None else BUILTIN
+    data = read_toml(path) if path is not None else {}
+    set_paths = []
+    for text in overrides:
+        key, value = parse_override(text)
+        _assign(data, key, value, text)
+        set_paths.append(key)
+    try:
+        machine = Machine.model_validate(data)
+    except ValidationError as exc:
+        raise _as_input_error(exc, source, set_paths) from None
+    if path is not None:
+        _resolve_relative_paths(machine, Path(path).parent)
+    return machine
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; unreadable or malformed files raise :class:`InputError`."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("file not found", source=str(p)) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, expected a TOML file", source=str(p)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read file ({exc.__class__.__name__}: {exc})", source=str(p)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML ({exc})", source=str(p)) from None
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split ``PATH=VALUE`` and read VALUE as a TOML value, else as a string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise InputError(f"expected PATH=VALUE, got {text!r}", source="--set")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def _assign(data: dict[str, Any], key: str, value: Any, text: str) -> None:
+    parts = key.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise InputError(f"{'.'.join(parts[: i + 1])} is not a table", source="--set", key=key)
+        node = child
+    node[parts[-1]] = value
+
+
+def _field_names_at(loc: Sequence[str | int]) -> list[str]:
+    """Field names of the schema section at ``loc`` (for did-you-mean suggestions)."""
+    model: type[BaseModel] | None = Machine
+    for part in loc:
+        if model is None or isinstance(part, int):
+            continue
+        field = model.model_fields.get(str(part))
+        if field is None:
+            return []
+        model = _model_of(field.annotation)
+    return list(model.model_fields) if model is not None else []
+
+
+def _model_of(annotation: Any) -> type[BaseModel] | None:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in getattr(annotation, "__args__", ()):
+        found = _model_of(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _dotted(loc: Sequence[str | int]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str]) -> InputError:
+    err = exc.errors()[0]
+    loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
+    msg = str(err["msg"]).removeprefix("Value error, ")
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        names = _field_names_at(loc[:-1])
+        close = difflib.get_close_matches(str(loc[-1]), names, n=1, cutoff=0.5)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        msg = f"unknown key{hint}"
+    elif kind == "value_error" and ":" in msg:
+        head, _, rest = msg.partition(":")
+        if head.strip() in _field_names_at(loc):
+            loc = [*loc, head.strip()]
+            msg = rest.strip()
+    elif "input" in err and kind not in ("missing",):
+        msg = f"{msg} (got {err['input']!r})"
+    key = _dotted(loc)
+    where = "--set" if any(key == p or key.startswith(p + ".") for p in set_paths) else source
+    return InputError(msg, source=where, key=key or None)
+
+
+def _resolve_relative_paths(machine: Machine, base: Path) -> None:
+    cutters = machine.loads.cutters
+    if cutters.layout != "default" and not Path(cutters.layout).is_absolute():
+        cutters.layout = str(base / cutters.layout)
+    if machine.loads.series_file and not Path(machine.loads.series_file).is_absolute():
+        machine.loads.series_file = str(base / machine.loads.series_file)

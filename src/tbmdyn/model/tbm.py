@@ -1,0 +1,263 @@
+"""The TBM host system compiled into the general body/link model (MODEL.md §2-§6).
+
+:func:`build_tbm` turns a validated :class:`~tbmdyn.machine.schema.Machine` into bodies with the
+labels of MODEL.md §2 and the connection list of §3; the matrices come from the same
+:meth:`Model.assemble` any other model uses. The gear meshes' deflection vectors ``g_j`` are kept
+separately (:attr:`TBMModel.mesh_vectors`) for the time-varying mesh stiffness.
+
+Geometry: all bodies lie in the plane z = 0 (axial lever arms are not modelled); the cutterhead,
+ring and shell are centred on the tunnel axis; split i sits at radius a_L and its azimuth, pinion j
+at its azimuth on radius r_g - r_p (internal ring gear) or r_g + r_p (external).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbmdyn.machine.derived import Derived, derive
+from tbmdyn.machine.schema import Machine
+from tbmdyn.model.bearing import BearingStiffness, linearized_bearing
+from tbmdyn.model.system import (
+    Body,
+    LinearLink,
+    Link,
+    Matrices,
+    Model,
+    Spring,
+    TorsionSpring,
+    radial,
+    rayleigh_coefficients,
+    tangential,
+)
+
+AXIAL_SPRING_AZIMUTHS_DEG = (0.0, 90.0, 180.0, 270.0)
+"""The center-ring and ring-shell axial stiffness is split into four springs of k/4 at r_br."""
+
+EZ = (0.0, 0.0, 1.0)
+EX = (1.0, 0.0, 0.0)
+EY = (0.0, 1.0, 0.0)
+
+BODY_GROUPS = {
+    "split": "cutterhead splits",
+    "center": "cutterhead center block",
+    "ring": "ring gear",
+    "shell": "support shell",
+    "pinion": "pinions",
+    "motor": "motors",
+    "beam": "main beam",
+    "cylinder": "propulsion cylinders",
+    "gripper": "grippers",
+}
+
+
+@dataclass(frozen=True)
+class TBMModel:
+    """A compiled machine: the general model, its matrices and the TBM-specific bookkeeping."""
+
+    machine: Machine
+    derived: Derived
+    model: Model
+    matrices: Matrices
+    mesh_links: tuple[int, ...]
+    bearing: BearingStiffness | None
+    rayleigh: tuple[float, float] | None
+
+    @property
+    def dofs(self) -> tuple[str, ...]:
+        return self.matrices.dofs
+
+    @property
+    def mesh_vectors(self) -> np.ndarray:
+        """(n_pinions, n) rows g_j of the gear meshes: ``delta_j = g_j @ q``."""
+        return self.matrices.G[list(self.mesh_links)]
+
+    @property
+    def mesh_stiffness(self) -> np.ndarray:
+        return self.matrices.k[list(self.mesh_links)]
+
+    @property
+    def mesh_phases(self) -> np.ndarray:
+        """Phase offset of each mesh, frac(Z_g * phi_j / 2 pi) (MODEL.md §4)."""
+        phi = np.radians(self.machine.drive.pinion_azimuths_deg)
+        return np.mod(self.machine.ring.teeth * phi / (2 * math.pi), 1.0)
+
+    def rigid_rotation_shape(self) -> np.ndarray:
+        """The kinematic shape of the free drive rotation: cutterhead/ring turn by 1 rad."""
+        q = np.zeros(len(self.dofs))
+        ratio = self.derived.ring_pitch_radius / self.derived.pinion_pitch_radius
+        sense = 1.0 if self.machine.drive.ring_gear == "internal" else -1.0
+        a_l = self.machine.cutterhead.split_radius
+        for i, label in enumerate(self.dofs):
+            body, dof = label.split(".")
+            if label in ("center.rz", "ring.rz"):
+                q[i] = 1.0
+            elif body.startswith("split") and dof == "tau":
+                q[i] = a_l
+            elif body.startswith(("pinion", "motor")) and dof == "rz":
+                q[i] = sense * ratio
+        return q
+
+    def body_of(self, label: str) -> str:
+        return label.split(".", 1)[0]
+
+
+def _bearing(machine: Machine, derived: Derived, axial_load: float | None) -> BearingStiffness | None:
+    rollers = machine.ring.bearing_rollers
+    if rollers is None:
+        return None
+    if axial_load is None or axial_load <= 0:
+        raise ValueError("ring.bearing_rollers: needs the mean thrust to linearize the main bearing")
+    return linearized_bearing(
+        axial_load=axial_load, radial_load=derived.bearing_radial_load,
+        axial_rollers=rollers.axial_rollers, radial_rollers=rollers.radial_rollers,
+        roller_length=rollers.roller_length, roller_diameter=rollers.roller_diameter,
+        contact_angle_deg=rollers.contact_angle_deg, exponent=rollers.exponent)
+
+
+def tbm_bodies(machine: Machine, d: Derived) -> list[Body]:
+    """Bodies in the DOF order of MODEL.md §2."""
+    ch, drive, prop = machine.cutterhead, machine.drive, machine.propulsion
+    bodies: list[Body] = []
+    for i, az in enumerate(ch.split_azimuths_deg, start=1):
+        bodies.append(Body.polar(f"split{i}", math.radians(az), ch.split_radius, ch.split_mass,
+                                 {"tau": "tangential", "mu": "radial", "z": "axial"}))
+    bodies.append(Body.rigid("center", ch.center_mass,
+                             (d.center_inertia_xy, d.center_inertia_xy, d.center_inertia_z)))
+    bodies.append(Body.rigid("ring", machine.ring.mass,
+                             (d.ring_inertia_xy, d.ring_inertia_xy, d.ring_inertia_z)))
+    bodies.append(Body.rigid("shell", machine.shell.mass, dofs=("x", "y", "z")))
+    r_center = pinion_center_radius(machine, d)
+    for j, az in enumerate(drive.pinion_azimuths_deg, start=1):
+        bodies.append(Body.polar(f"pinion{j}", math.radians(az), r_center, drive.pinion_mass,
+                                 {"h": "tangential", "v": "radial", "rz": "spin"}, d.pinion_inertia))
+    for j, az in enumerate(drive.pinion_azimuths_deg, start=1):
+        bodies.append(Body.polar(f"motor{j}", math.radians(az), r_center, 0.0, {"rz": "spin"},
+                                 drive.motor_inertia))
+    bodies.append(Body.rigid("beam", prop.beam_mass, dofs=("z",)))
+    for k in range(1, prop.cylinder_count + 1):
+        bodies.append(Body.rigid(f"cylinder{k}", prop.cylinder_mass, dofs=("z",)))
+    for k in range(1, prop.cylinder_count + 1):
+        bodies.append(Body.rigid(f"gripper{k}", prop.gripper_mass, dofs=("z",)))
+    return bodies
+
+
+def pinion_center_radius(machine: Machine, d: Derived) -> float:
+    """Radius of the pinion axes: inside the ring (internal gear) or outside (external)."""
+    if machine.drive.ring_gear == "internal":
+        return d.ring_pitch_radius - d.pinion_pitch_radius
+    return d.ring_pitch_radius + d.pinion_pitch_radius
+
+
+def line_of_action(machine: Machine, d: Derived, azimuth: float) -> tuple[float, float, float]:
+    """Unit vector n of mesh at ``azimuth``: ``s cos(a) e_t + sin(a) e_r`` (MODEL.md §4).
+
+    ``s`` is the drive-direction sign; for an external ring gear the radial part points inwards.
+    """
+    s = 1.0 if machine.drive.line_of_action == "positive" else -1.0
+    r_sign = 1.0 if machine.drive.ring_gear == "internal" else -1.0
+    a = d.pressure_angle
+    n = s * math.cos(a) * tangential(azimuth) + r_sign * math.sin(a) * radial(azimuth)
+    return tuple(float(v) for v in n)
+
+
+def _axial_springs(name: str, a: str, b: str, k_total: float, radius: float) -> list[Link]:
+    out: list[Link] = []
+    for az in AXIAL_SPRING_AZIMUTHS_DEG:
+        p = tuple(float(v) for v in radius * radial(math.radians(az)))
+        out.append(Spring(f"{name}.axial{int(az)}", k_total / len(AXIAL_SPRING_AZIMUTHS_DEG),
+                          a=a, b=b, direction=EZ, point=p))
+    return out
+
+
+def tbm_links(machine: Machine, d: Derived, bearing: BearingStiffness | None) -> list[Link]:
+    """The connection list of MODEL.md §3 (names ``"a-b.what"``)."""
+    ch, ring, shell, drive, prop = (machine.cutterhead, machine.ring, machine.shell, machine.drive,
+                                    machine.propulsion)
+    links: list[Link] = []
+    for i, az_deg in enumerate(ch.split_azimuths_deg, start=1):
+        az = math.radians(az_deg)
+        p = tuple(float(v) for v in ch.split_radius * radial(az))
+        split = f"split{i}"
+        links += [
+            Spring(f"{split}-center.radial", ch.split_radial_stiffness, a="center", b=split,
+                   direction=tuple(radial(az)), point=p),
+            Spring(f"{split}-center.tangential", ch.split_tangential_stiffness, a="center", b=split,
+                   direction=tuple(tangential(az)), point=p),
+            Spring(f"{split}-center.axial", ch.split_axial_stiffness, a="center", b=split,
+                   direction=EZ, point=p),
+        ]
+    links += [
+        Spring("center-ring.x", ch.center_ring_radial_stiffness, a="ring", b="center", direction=EX),
+        Spring("center-ring.y", ch.center_ring_radial_stiffness, a="ring", b="center", direction=EY),
+        *_axial_springs("center-ring", "ring", "center", ch.center_ring_axial_stiffness,
+                        ring.bolt_radius),
+        TorsionSpring("center-ring.rz", ch.center_ring_torsional_stiffness, a="ring", b="center"),
+    ]
+    k_br = bearing.radial if bearing else ring.bearing_radial_stiffness
+    k_ba = bearing.axial if bearing else ring.bearing_axial_stiffness
+    links += [
+        Spring("ring-shell.x", k_br, a="shell", b="ring", direction=EX),
+        Spring("ring-shell.y", k_br, a="shell", b="ring", direction=EY),
+        *_axial_springs("ring-shell", "shell", "ring", k_ba, ring.bolt_radius),
+        Spring("shell-ground.x", shell.ground_radial_stiffness, b="shell", direction=EX),
+        Spring("shell-ground.y", shell.ground_radial_stiffness, b="shell", direction=EY),
+        Spring("shell-beam.z", shell.beam_axial_stiffness, a="beam", b="shell", direction=EZ),
+    ]
+    r_center = pinion_center_radius(machine, d)
+    for j, az_deg in enumerate(drive.pinion_azimuths_deg, start=1):
+        az = math.radians(az_deg)
+        pinion = f"pinion{j}"
+        c = tuple(float(v) for v in r_center * radial(az))
+        pitch_point = tuple(float(v) for v in d.ring_pitch_radius * radial(az))
+        links += [
+            Spring(f"{pinion}-ground.h", drive.pinion_bearing_stiffness, b=pinion,
+                   direction=tuple(tangential(az)), point=c),
+            Spring(f"{pinion}-ground.v", drive.pinion_bearing_stiffness, b=pinion,
+                   direction=tuple(radial(az)), point=c),
+            Spring(f"{pinion}-ring.mesh", drive.mesh_stiffness, group="mesh", a="ring", b=pinion,
+                   direction=line_of_action(machine, d, az), point=pitch_point),
+            TorsionSpring(f"motor{j}-{pinion}.shaft", drive.motor_shaft_stiffness, group="shaft",
+                          a=pinion, b=f"motor{j}"),
+        ]
+    cos_t = math.cos(math.radians(prop.cylinder_angle_deg))
+    links.append(Spring("beam-ground.z", prop.beam_ground_stiffness, b="beam", direction=EZ))
+    for k in range(1, prop.cylinder_count + 1):
+        cyl, grip = f"cylinder{k}", f"gripper{k}"
+        links += [
+            LinearLink(f"beam-{cyl}.z", prop.cylinder_stiffness,
+                       terms={"beam.z": cos_t, f"{cyl}.z": -1.0}),
+            LinearLink(f"{cyl}-{grip}.z", prop.cylinder_gripper_stiffness,
+                       terms={f"{cyl}.z": 1.0, f"{grip}.z": -cos_t}),
+            Spring(f"{grip}-rock.z", prop.gripper_rock_stiffness, b=grip, direction=EZ),
+        ]
+    return links
+
+
+def build_tbm(machine: Machine, *, mean_thrust: float | None = None) -> TBMModel:
+    """Compile ``machine`` into bodies, links and matrices.
+
+    ``mean_thrust`` (N) is needed only when the machine gives main-bearing roller geometry, to
+    linearize the bearing at its static load (MODEL.md §5).
+    """
+    d = derive(machine)
+    bearing = _bearing(machine, d, mean_thrust)
+    damp = machine.damping
+    ratios = {"structural": damp.structural_ratio, "mesh": damp.mesh_ratio,
+              "shaft": damp.shaft_ratio}
+    if damp.model == "rayleigh":
+        ratios = {}
+    model = Model(tbm_bodies(machine, d), tbm_links(machine, d, bearing), ratios)
+    matrices = model.assemble()
+    rayleigh = None
+    if damp.model == "rayleigh":
+        alpha, beta = rayleigh_coefficients(damp.rayleigh_ratio, *damp.rayleigh_band_hz)
+        rayleigh = (alpha, beta)
+        matrices = Matrices(M=matrices.M, C=alpha * matrices.M + beta * matrices.K, K=matrices.K,
+                            dofs=matrices.dofs, G=matrices.G, k=matrices.k, c=matrices.c,
+                            link_names=matrices.link_names, link_groups=matrices.link_groups)
+    mesh_links = tuple(i for i, g in enumerate(matrices.link_groups) if g == "mesh")
+    return TBMModel(machine=machine, derived=d, model=model, matrices=matrices,
+                    mesh_links=mesh_links, bearing=bearing, rayleigh=rayleigh)
