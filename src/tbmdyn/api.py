@@ -54,7 +54,7 @@ class ModalReport:
             "machine": self.tbm.machine.name,
             "dofs": list(self.modes.dofs),
             "frequencies_hz": [float(f) for f in self.modes.frequencies_hz],
-            "rigid_modes": [i + 1 for i in np.flatnonzero(self.modes.rigid)],
+            "rigid_modes": [int(i) + 1 for i in np.flatnonzero(self.modes.rigid)],
             "modes": self.modes.mode_records(n_modes),
             "speed_rpm": float(ring["speed_rpm"]),
             "mesh_frequency_hz": float(ring["mesh_frequency_hz"]),
@@ -64,7 +64,8 @@ class ModalReport:
             "speed_range_rpm": list(self.campbell.speed_range_rpm),
             "resonance_margin": self.campbell.margin,
             "speeds_to_avoid_rpm": self.campbell.speeds_to_avoid_rpm,
-            "critical_speeds": self.campbell.to_frame().to_dict(orient="records"),
+            "critical_speeds": [{k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+                                for row in self.campbell.to_frame().to_dict(orient="records")],
             "operating_point_warnings": [c.order + f" near mode {c.mode}"
                                          for c in self.campbell.operating_point_warnings()],
         }

@@ -44,7 +44,7 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
             _fail(exc.message, 2)
         except KeyboardInterrupt:
             _fail("interrupted", 130)
-        except Exception as exc:  # noqa: BLE001 - the last line of defence
+        except Exception as exc:
             if os.environ.get("TBMDYN_DEBUG"):
                 raise
             _fail(f"internal error: {exc.__class__.__name__}: {exc} (set TBMDYN_DEBUG=1 for a "

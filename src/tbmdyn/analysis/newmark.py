@@ -307,7 +307,7 @@ def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, g
             v[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * an)
             a[i] = an
             x[i] = xn[i]
-            bad += (x[i] + v[i] + an) * 0.0
+            bad += x[i] * 0.0 + v[i] * 0.0 + an * 0.0
         if bad != 0.0:  # NaN (or inf * 0) somewhere
             return k
         step = step0 + k

@@ -132,7 +132,9 @@ def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str])
     elif "input" in err and kind not in ("missing",):
         msg = f"{msg} (got {err['input']!r})"
     key = _dotted(loc)
-    where = "--set" if any(key == p or key.startswith(p + ".") for p in set_paths) else source
+    from_set = any(key == p or key.startswith(p + ".") or (kind == "extra_forbidden" and p.startswith(key + "."))
+                   for p in set_paths)
+    where = "--set" if from_set else source
     return InputError(msg, source=where, key=key or None)
 
 

@@ -1,0 +1,448 @@
+"""Cutterhead loads on the model's bodies: from the cutters in a geology, or a measured series.
+
+Conventions (MODEL.md §1, §8)
+-----------------------------
+Cutter k at radius ``r_k`` turns with the cutterhead (+Z spin, from +X towards +Y):
+``theta_k(t) = phase_k + Omega*t``, ``Omega = 2*pi*speed_rpm/60``. Its tip is at
+``p_k = r_k*e_r(theta_k)`` in the face plane z = 0; ``e_r = (cos, sin, 0)``, ``e_t = (-sin, cos, 0)``.
+With ``F_n``, ``F_r`` its CSM normal and rolling force times its fluctuation factor, the rock's
+reaction **on the cutter** (the load on the machine) is::
+
+    f_k = -F_n*(cos(tilt)*e_z + sin(tilt)*e_r) - F_r*e_t         (side force 0)
+
+i.e. the normal force pushes the cutterhead back (-Z) and, for a tilted gauge cutter, inwards;
+the rolling force opposes the spin. The paper's resultants are the forces of the cutters on the
+rock, so that the total load on the machine is exactly minus them::
+
+    F_L = sum F_n*cos(tilt)                      T_L = sum F_r*r
+    M_X = sum F_n*cos(tilt)*r*sin(theta)         M_Y = -sum F_n*cos(tilt)*r*cos(theta)
+    F_X = sum(-F_r*sin(theta) + F_n*sin(tilt)*cos(theta))
+    F_Y = sum( F_r*cos(theta) + F_n*sin(tilt)*sin(theta))
+
+(for untilted cutters these are MODEL.md §8's formulas; tilted gauge cutters add their radial
+component to F_X, F_Y and contribute only their axial component ``F_n*cos(tilt)`` to F_L and the
+overturning moments).
+
+Distribution over the bodies
+----------------------------
+A cutter is carried by the center block if ``r < a_L``, else by the split whose sector contains
+its **current** azimuth (see :mod:`tbmdyn.excitation.cutters`), so the split loads change as
+cutters pass between sectors. The splits have translational DOFs only, at their reference point
+``a_i = a_L*e_r(psi_i)`` (where the model's split links act). A split cutter's force is therefore
+applied to its split as a force (projected on the split's fixed ``tau = e_t(psi_i)``,
+``mu = e_r(psi_i)``, ``z``), and the moment of that force about the split's reference point,
+``(p_k - a_i) x f_k``, which a DOF-less split cannot carry, is passed to the center block (it is
+bolted to it). The center block carries the forces and moments (about the origin) of its own
+cutters plus these transferred moments. The generalized loads are then statically equivalent to
+the cutter forces: with the split forces applied at ``a_i``, the total force *and* the total
+moment about the origin, torque included, equal minus the resultants exactly. This matters: the
+drive is a free torsional chain (MODEL.md §7), so the applied torque must be exactly the ``T_L``
+the motors balance, or the static state would not exist. (Putting on the center block only the
+moments of its own cutters would lose ``sum F_r*(r_k - a_L)`` of the split cutters' torque.)
+
+Output layout: ``center`` (nt, 6) along ``x y z rx ry rz`` (N, N*m); ``splits`` (nt, n_splits, 3)
+along ``tau mu z`` (N); ``resultants`` (nt, 6) as ``F_L T_L M_X M_Y F_X F_Y``.
+
+Speed: the per-time, per-cutter loop is a numba kernel; the CSM forces of every (cutter, zone)
+pair are computed once, so a time step only looks up zones and sectors and multiplies by the
+fluctuation factor (about 3e7 cutter-steps/s on one core).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from tbmdyn.errors import InputError
+from tbmdyn.excitation.csm import csm_forces
+from tbmdyn.excitation.cutters import CutterLayout, layout_for, split_azimuths
+from tbmdyn.excitation.geology import FaceZones, Fluctuation
+from tbmdyn.machine.derived import derive
+from tbmdyn.machine.schema import Machine
+
+CENTER_DOFS = ("x", "y", "z", "rx", "ry", "rz")
+SPLIT_DOFS = ("tau", "mu", "z")
+RESULTANT_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
+MEAN_SAMPLES_PER_REV = 7200
+"""Samples of one revolution averaged by :meth:`CutterLoads.mean_loads`."""
+
+
+@dataclass(frozen=True, eq=False)
+class BodyLoads:
+    """Generalized loads at times ``t`` (see the module docstring for frames and signs)."""
+
+    t: np.ndarray
+    center: np.ndarray      # (nt, 6): x y z rx ry rz, N and N*m, moments about the origin
+    splits: np.ndarray      # (nt, n_splits, 3): tau mu z of each split, N
+    resultants: np.ndarray  # (nt, 6): F_L T_L M_X M_Y F_X F_Y (forces of the cutters on the rock)
+
+    @property
+    def n_splits(self) -> int:
+        return int(self.splits.shape[1])
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def dof_labels(self) -> list[str]:
+        """Labels of the loaded DOFs (MODEL.md §2): ``split{i}.{tau,mu,z}``, ``center.*``."""
+        return [f"split{i}.{d}" for i in range(1, self.n_splits + 1) for d in SPLIT_DOFS] + [
+            f"center.{d}" for d in CENTER_DOFS]
+
+    def by_label(self) -> dict[str, np.ndarray]:
+        """``{dof label: (nt,) load}`` for every loaded DOF."""
+        out = {f"center.{d}": self.center[:, j] for j, d in enumerate(CENTER_DOFS)}
+        for i in range(self.n_splits):
+            for j, d in enumerate(SPLIT_DOFS):
+                out[f"split{i + 1}.{d}"] = self.splits[:, i, j]
+        return out
+
+    def generalized(self, labels: Sequence[str]) -> np.ndarray:
+        """The (nt, len(labels)) generalized force in the order of ``labels`` (zero for DOFs
+        that carry no cutter load, e.g. ``ring.z``)."""
+        cols = self.by_label()
+        out = np.zeros((len(self), len(labels)))
+        for j, label in enumerate(labels):
+            col = cols.get(label)
+            if col is not None:
+                out[:, j] = col
+        return out
+
+
+@njit(cache=True)
+def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_tab, fr_tab,
+                   z_bot, z_top, psi_c, psi_s, a_l, nodes, first_node, h, fluctuate,
+                   center, splits, res):  # pragma: no cover - compiled
+    nt = t.shape[0]
+    nc = radius.shape[0]
+    nz = z_bot.shape[0]
+    ns = psi_c.shape[0]
+    last = nodes.shape[0] - 1
+    sx = np.zeros(ns)
+    sy = np.zeros(ns)
+    sz = np.zeros(ns)
+    for i in range(nt):
+        ang = omega * t[i]
+        ct = math.cos(ang)
+        st = math.sin(ang)
+        j = 0
+        w = 0.0
+        if fluctuate:
+            u = t[i] / h
+            if u < 0.0:
+                u = 0.0
+            j = int(math.floor(u))
+            w = u - j
+            j -= first_node
+            if j >= last:
+                j = last - 1
+                w = 1.0
+        for q in range(ns):
+            sx[q] = 0.0
+            sy[q] = 0.0
+            sz[q] = 0.0
+        f_l = 0.0
+        t_l = 0.0
+        m_x = 0.0
+        m_y = 0.0
+        f_x = 0.0
+        f_y = 0.0
+        for k in range(nc):
+            c = c0[k] * ct - s0[k] * st
+            s = s0[k] * ct + c0[k] * st
+            r = radius[k]
+            y = r * s
+            zi = -1
+            for q in range(nz):
+                if y >= z_bot[q] and y < z_top[q]:
+                    zi = q
+                    break
+            if zi < 0:  # only at the very edge of a covered face: take the nearest zone
+                best = np.inf
+                for q in range(nz):
+                    d = max(z_bot[q] - y, y - z_top[q])
+                    if d < best:
+                        best = d
+                        zi = q
+            fn = fn_tab[k, zi]
+            fr = fr_tab[k, zi]
+            if fluctuate:
+                g = (1.0 - w) * nodes[j, k] + w * nodes[j + 1, k]
+                fn *= g
+                fr *= g
+            fa = fn * cos_tilt[k]
+            frad = fn * sin_tilt[k]
+            # resultants (cutters on rock) = minus the load on the machine
+            f_l += fa
+            t_l += fr * r
+            m_x += fa * r * s
+            m_y -= fa * r * c
+            fx = frad * c - fr * s  # = -(load x)
+            fy = frad * s + fr * c  # = -(load y)
+            f_x += fx
+            f_y += fy
+            if on_split[k] and ns > 0:
+                best = -2.0
+                iq = 0
+                for q in range(ns):
+                    d = c * psi_c[q] + s * psi_s[q]
+                    if d > best:
+                        best = d
+                        iq = q
+                sx[iq] -= fx
+                sy[iq] -= fy
+                sz[iq] -= fa
+        res[i, 0] = f_l
+        res[i, 1] = t_l
+        res[i, 2] = m_x
+        res[i, 3] = m_y
+        res[i, 4] = f_x
+        res[i, 5] = f_y
+        cx = -f_x
+        cy = -f_y
+        cz = -f_l
+        mx = -m_x
+        my = -m_y
+        mz = -t_l
+        for q in range(ns):
+            tau = -psi_s[q] * sx[q] + psi_c[q] * sy[q]
+            splits[i, q, 0] = tau
+            splits[i, q, 1] = psi_c[q] * sx[q] + psi_s[q] * sy[q]
+            splits[i, q, 2] = sz[q]
+            cx -= sx[q]
+            cy -= sy[q]
+            cz -= sz[q]
+            # minus the moment of the split force at a_i = a_L*e_r(psi_q) about the origin
+            mx -= a_l * psi_s[q] * sz[q]
+            my += a_l * psi_c[q] * sz[q]
+            mz -= a_l * tau
+        center[i, 0] = cx
+        center[i, 1] = cy
+        center[i, 2] = cz
+        center[i, 3] = mx
+        center[i, 4] = my
+        center[i, 5] = mz
+
+
+class CutterLoads:
+    """Loads of the disc cutters of ``machine`` (layout: the machine's, or ``layout``).
+
+    Call :meth:`body_loads` with arrays of times, chunk by chunk; increasing times are the cheap
+    path (the fluctuation stream moves forward), any order gives the same numbers.
+    """
+
+    def __init__(self, machine: Machine, layout: CutterLayout | None = None, *,
+                 source: str | None = None):
+        self.machine = machine
+        ch, cut = machine.cutterhead, machine.loads.cutters
+        geo = machine.loads.geology
+        try:
+            base = layout if layout is not None else layout_for(ch, cut)
+        except InputError as exc:
+            raise exc.with_source(source) if source else exc from None
+        self.layout = base.with_bodies(ch)
+        self.zones = FaceZones.from_zones(geo.zones, ch.diameter / 2.0, source=source)
+        self.omega = 2.0 * math.pi * machine.operation.speed_rpm / 60.0
+        self.penetration = derive(machine).penetration_per_rev
+        lay = self.layout
+        # the profile under a tilted gauge cutter is inclined: its normal penetration is p*cos(tilt)
+        self.cutter_penetration = self.penetration * np.cos(lay.tilt)
+        try:
+            forces = csm_forces(cut.disc_radius, cut.tip_width, cut.face_spacing,
+                                self.cutter_penetration[:, None], self.zones.ucs[None, :],
+                                self.zones.uts[None, :])
+        except ValueError as exc:
+            raise InputError(f"cannot compute the CSM cutter forces: {exc} (penetration per rev "
+                             f"{self.penetration * 1e3:.2f} mm, disc radius "
+                             f"{cut.disc_radius * 1e3:.1f} mm)", source=source,
+                             key="loads.cutters") from None
+        self.normal_table = np.ascontiguousarray(forces.normal)    # (n_cutters, n_zones), N
+        self.rolling_table = np.ascontiguousarray(forces.rolling)  # (n_cutters, n_zones), N
+        self.fluctuation = Fluctuation(len(lay), geo.fluctuation_cov, geo.correlation_time,
+                                       machine.loads.seed)
+        self.split_azimuths = split_azimuths(ch)
+        self.split_radius = ch.split_radius
+        self._c0 = np.cos(lay.phase)
+        self._s0 = np.sin(lay.phase)
+        self._cos_tilt = np.cos(lay.tilt)
+        self._sin_tilt = np.sin(lay.tilt)
+        self._on_split = np.ascontiguousarray(lay.radius >= ch.split_radius)
+        self._psi_c = np.cos(self.split_azimuths)
+        self._psi_s = np.sin(self.split_azimuths)
+
+    @property
+    def n_splits(self) -> int:
+        return int(self.split_azimuths.size)
+
+    @property
+    def split_points(self) -> np.ndarray:
+        """(n_splits, 3) reference points ``a_L*e_r(psi_i)`` where split forces act."""
+        return np.column_stack([self.split_radius * self._psi_c, self.split_radius * self._psi_s,
+                                np.zeros(self.n_splits)])
+
+    @property
+    def revolution_period(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+    def _run(self, t: np.ndarray, fluctuate: bool) -> BodyLoads:
+        t = np.ascontiguousarray(t, dtype=float).reshape(-1)
+        nt = t.size
+        center = np.empty((nt, 6))
+        splits = np.empty((nt, self.n_splits, 3))
+        res = np.empty((nt, 6))
+        fluctuate = fluctuate and not self.fluctuation.constant and nt > 0
+        if fluctuate:
+            first, nodes = self.fluctuation.window(float(t.min()), float(t.max()))
+            h = self.fluctuation.spacing
+        else:
+            first, nodes, h = 0, np.ones((2, len(self.layout))), 1.0
+        if nt:
+            _cutter_kernel(t, self.omega, self.layout.radius, self._c0, self._s0,
+                           self._cos_tilt, self._sin_tilt, self._on_split, self.normal_table,
+                           self.rolling_table, self.zones.bottom, self.zones.top, self._psi_c,
+                           self._psi_s, self.split_radius, nodes, first, h, fluctuate,
+                           center, splits, res)
+        return BodyLoads(t, center, splits, res)
+
+    def body_loads(self, t: np.ndarray) -> BodyLoads:
+        """Loads at the times ``t`` (s), with the random fluctuation."""
+        return self._run(t, fluctuate=True)
+
+    def deterministic_loads(self, t: np.ndarray) -> BodyLoads:
+        """Loads at the times ``t`` with every fluctuation factor = 1."""
+        return self._run(t, fluctuate=False)
+
+    def mean_loads(self) -> BodyLoads:
+        """The mean load over one revolution, fluctuation = 1: a single row, ``t = [0]``."""
+        n = MEAN_SAMPLES_PER_REV
+        t = (np.arange(n) + 0.5) * self.revolution_period / n
+        one = self._run(t, fluctuate=False)
+        return BodyLoads(np.zeros(1), one.center.mean(axis=0, keepdims=True),
+                         one.splits.mean(axis=0, keepdims=True),
+                         one.resultants.mean(axis=0, keepdims=True))
+
+
+# --- measured series -------------------------------------------------------------------------
+
+SERIES_COLUMNS = ("t", *RESULTANT_NAMES)
+_CENTER_FROM_RESULTANT = (4, 5, 0, 2, 3, 1)  # center x y z rx ry rz <- -F_X -F_Y -F_L -M_X -M_Y -T_L
+
+
+def read_series_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read ``t,F_L,T_L,M_X,M_Y,F_X,F_Y`` (header required, any column order, SI units).
+
+    Returns ``(t, values)`` with ``values`` (n, 6) in :data:`RESULTANT_NAMES` order. Blank lines
+    and ``#`` lines are skipped; every problem raises :class:`InputError` naming the file and line.
+    """
+    src = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("load series file not found", source=src) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read load series ({exc.__class__.__name__}: {exc})",
+                         source=src) from None
+    expected = ",".join(SERIES_COLUMNS)
+    header: list[str] | None = None
+    order: list[int] = []
+    times: list[float] = []
+    rows: list[list[float]] = []
+    for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
+        where = f"line {lineno}"
+        if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
+            continue
+        fields = [f.strip() for f in fields]
+        if header is None:
+            header = fields
+            missing = [c for c in SERIES_COLUMNS if c not in header]
+            unknown = [c for c in header if c not in SERIES_COLUMNS]
+            dup = len(set(header)) != len(header)
+            if missing or unknown or dup:
+                what = (f"lacks column(s) {', '.join(missing)}" if missing else
+                        f"has unknown column {unknown[0]!r}" if unknown else "repeats a column")
+                raise InputError(f"header {what} (expected {expected}; got {','.join(fields)})",
+                                 source=src, key=where)
+            order = [header.index(c) for c in SERIES_COLUMNS]
+            continue
+        if len(fields) != len(header):
+            raise InputError(f"{len(fields)} fields, the header has {len(header)}",
+                             source=src, key=where)
+        vals = []
+        for col, idx in zip(SERIES_COLUMNS, order, strict=True):
+            try:
+                v = float(fields[idx])
+            except ValueError:
+                raise InputError(f"{col}: not a number ({fields[idx]!r})", source=src,
+                                 key=where) from None
+            if not math.isfinite(v):
+                raise InputError(f"{col}: not a finite number ({fields[idx]!r})", source=src,
+                                 key=where)
+            vals.append(v)
+        if times and not vals[0] > times[-1]:
+            raise InputError(f"t: {vals[0]:g} s does not increase (previous {times[-1]:g} s)",
+                             source=src, key=where)
+        times.append(vals[0])
+        rows.append(vals[1:])
+    if header is None:
+        raise InputError(f"empty load series (expected a header {expected})", source=src)
+    if not rows:
+        raise InputError("no data rows after the header", source=src)
+    return np.array(times), np.array(rows)
+
+
+class SeriesLoads:
+    """A measured load series applied to the center block; the splits get no load.
+
+    Values are interpolated linearly in time and held constant outside the record. The center
+    block's generalized load is minus the resultants: ``x = -F_X, y = -F_Y, z = -F_L,
+    rx = -M_X, ry = -M_Y, rz = -T_L``.
+    """
+
+    def __init__(self, t: np.ndarray, values: np.ndarray, n_splits: int = 4,
+                 source: str | None = None):
+        self.t = np.asarray(t, float).reshape(-1)
+        self.values = np.asarray(values, float).reshape(self.t.size, 6)
+        if self.t.size > 1 and not np.all(np.diff(self.t) > 0):
+            raise ValueError("SeriesLoads: times must increase strictly")
+        self.n_splits = int(n_splits)
+        self.source = source
+
+    @classmethod
+    def from_csv(cls, path: str | Path, n_splits: int = 4) -> SeriesLoads:
+        t, values = read_series_csv(path)
+        return cls(t, values, n_splits, source=str(path))
+
+    @classmethod
+    def from_machine(cls, machine: Machine) -> SeriesLoads:
+        return cls.from_csv(machine.loads.series_file, machine.cutterhead.split_count)
+
+    def _make(self, t: np.ndarray, res: np.ndarray) -> BodyLoads:
+        center = -res[:, list(_CENTER_FROM_RESULTANT)]
+        return BodyLoads(t, center, np.zeros((t.size, self.n_splits, 3)), res)
+
+    def body_loads(self, t: np.ndarray) -> BodyLoads:
+        t = np.ascontiguousarray(t, dtype=float).reshape(-1)
+        res = np.empty((t.size, 6))
+        for j in range(6):
+            res[:, j] = np.interp(t, self.t, self.values[:, j])
+        return self._make(t, res)
+
+    def mean_loads(self) -> BodyLoads:
+        """The time average over the record (trapezoidal; a one-row record is its row)."""
+        if self.t.size == 1:
+            mean = self.values[:1].copy()
+        else:
+            mean = (np.trapezoid(self.values, self.t, axis=0) / (self.t[-1] - self.t[0]))[None, :]
+        return self._make(np.zeros(1), mean)
+
+
+def make_loads(machine: Machine, layout: CutterLayout | None = None) -> CutterLoads | SeriesLoads:
+    """The load generator ``machine.loads.source`` asks for."""
+    if machine.loads.source == "series":
+        return SeriesLoads.from_machine(machine)
+    return CutterLoads(machine, layout)

@@ -1,0 +1,184 @@
+"""The command line: outputs that outside checks read, and one-line errors for bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.io
+import scipy.linalg as sla
+from typer.testing import CliRunner
+
+from tbmdyn.cli import app
+
+runner = CliRunner()
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def one_line_error(result, *needles):
+    assert result.exit_code == 2, result.output
+    err = result.stderr.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def modal_json():
+    result = run("modal", "--json")
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def test_modal_json_document(modal_json):
+    doc = modal_json
+    assert len(doc["dofs"]) == 64 and len(doc["frequencies_hz"]) == 64
+    assert doc["frequencies_hz"] == sorted(doc["frequencies_hz"])
+    assert doc["modes"][0]["rigid"] and not doc["modes"][1]["rigid"]
+    assert doc["modes"][0]["index"] == 1
+    m = doc["modes"][5]
+    assert set(m) >= {"index", "frequency_hz", "rigid", "class", "energy_by_body", "energy_by_dof"}
+    assert sum(m["energy_by_dof"].values()) == pytest.approx(1.0)
+    assert doc["mesh_frequency_hz"] == pytest.approx(174 * 5.6 / 60)
+    assert doc["rotation_frequency_hz"] == pytest.approx(5.6 / 60)
+    assert all(1 <= s <= 7 for s in doc["speeds_to_avoid_rpm"])
+
+
+def test_speeds_to_avoid_are_order_crossings(modal_json):
+    """Each listed speed puts an excitation order exactly on a natural frequency."""
+    freqs = np.array(modal_json["frequencies_hz"])
+    for c in modal_json["critical_speeds"]:
+        order = float(c["order"].split("(")[-1].rstrip("x)"))
+        assert order * c["speed_rpm"] / 60 == pytest.approx(freqs[c["mode"] - 1], rel=1e-12)
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat"])
+def test_matrices_reproduce_modal_frequencies(tmp_path, modal_json, suffix):
+    out = tmp_path / f"m{suffix}"
+    result = run("matrices", "-o", out)
+    assert result.exit_code == 0, result.output
+    if suffix == ".npz":
+        data = np.load(out)
+        dofs = [str(d) for d in data["dofs"]]
+    else:
+        data = scipy.io.loadmat(out)
+        dofs = [str(np.ravel(d)[0]).strip() for d in np.ravel(data["dofs"])]
+    assert dofs == modal_json["dofs"]
+    w2 = sla.eigh(data["K"], data["M"], eigvals_only=True)
+    f = np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi)
+    np.testing.assert_allclose(f[1:], modal_json["frequencies_hz"][1:], rtol=1e-9)
+    assert f[0] < 0.05
+
+
+def test_init_writes_an_equivalent_commented_file(tmp_path):
+    out = tmp_path / "tbm.toml"
+    assert run("init", "-o", out).exit_code == 0
+    text = out.read_text()
+    assert "[T1]" in text and "[assumed]" in text and "# kg" not in text.splitlines()[0]
+    from tbmdyn.machine import Machine, load_machine
+
+    assert load_machine(out) == Machine()
+    again = run("init", "-o", out)
+    one_line_error(again, "exists")
+
+
+def test_set_overrides_and_unit_strings(tmp_path):
+    result = run("modal", "--json", "--set", "drive.motor_shaft_stiffness=8.9e7",
+                 "--set", 'drive.motor_inertia="1.34 t*m^2"')
+    assert result.exit_code == 0, result.output
+    stiff = json.loads(result.stdout)
+    base = json.loads(run("modal", "--json").stdout)
+    assert stiff["frequencies_hz"][1] > base["frequencies_hz"][1]
+
+
+def test_params_lists_value_unit_provenance():
+    result = run("params", "--json")
+    assert result.exit_code == 0
+    rows = {r["path"]: r for r in json.loads(result.stdout)}
+    assert rows["cutterhead.split_mass"]["value"] == 1.74e4
+    assert rows["cutterhead.split_mass"]["unit"] == "kg"
+    assert rows["cutterhead.split_mass"]["provenance"] == "[T1]"
+    assert rows["cutterhead.center_inertia_z"]["derived"]
+    assert rows["drive.mesh_stiffness"]["flagged"]
+    assert rows["derived.pinion_speed"]["value"] == pytest.approx(5.6 * 174 / 14)
+
+
+def write(tmp_path, text, name="bad.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_unknown_key_with_did_you_mean(tmp_path):
+    p = write(tmp_path, "[drive]\npinion_mas = 100\n")
+    one_line_error(run("modal", "-c", p), str(p), "drive.pinion_mas", "did you mean 'pinion_mass'")
+
+
+def test_unknown_key_on_the_command_line():
+    one_line_error(run("modal", "--set", "opration.speed_rpm=4"), "--set", "opration",
+                   "did you mean 'operation'")
+
+
+def test_wrong_type(tmp_path):
+    p = write(tmp_path, '[drive]\npinion_count = "eight"\n')
+    one_line_error(run("params", "-c", p), str(p), "drive.pinion_count")
+
+
+@pytest.mark.parametrize("key", ["cutterhead.split_mass", "drive.mesh_stiffness", "ring.mass"])
+@pytest.mark.parametrize("value", ["0", "-5"])
+def test_zero_or_negative_mass_or_stiffness(tmp_path, key, value):
+    section, name = key.split(".")
+    p = write(tmp_path, f"[{section}]\n{name} = {value}\n")
+    one_line_error(run("modal", "-c", p), str(p), key, "greater than 0")
+
+
+def test_missing_unit(tmp_path):
+    p = write(tmp_path, '[cutterhead]\nsplit_mass = "17400"\n')
+    one_line_error(run("modal", "-c", p), str(p), "cutterhead.split_mass", "missing unit")
+
+
+def test_wrong_dimension(tmp_path):
+    p = write(tmp_path, '[cutterhead]\nsplit_mass = "17.4 m"\n')
+    one_line_error(run("modal", "-c", p), "cutterhead.split_mass", "not convertible to kg")
+
+
+def test_unit_string_is_converted(tmp_path):
+    from tbmdyn.machine import load_machine
+
+    p = write(tmp_path, '[cutterhead]\nsplit_mass = "17.4 t"\n[drive]\nmesh_stiffness = "5 kN/um"\n')
+    m = load_machine(p)
+    assert m.cutterhead.split_mass == pytest.approx(17400.0)
+    assert m.drive.mesh_stiffness == pytest.approx(5e9)
+
+
+def test_pinion_count_must_match_azimuths(tmp_path):
+    p = write(tmp_path, "[drive]\npinion_count = 7\n")
+    one_line_error(run("modal", "-c", p), str(p), "drive.pinion_azimuths_deg", "7")
+
+
+def test_unreadable_and_malformed_files(tmp_path):
+    one_line_error(run("modal", "-c", tmp_path / "nope.toml"), "nope.toml", "not found")
+    p = write(tmp_path, "[drive\npinion_count = 8\n")
+    one_line_error(run("modal", "-c", p), str(p), "not valid TOML")
+    one_line_error(run("modal", "-c", tmp_path), "directory")
+
+
+def test_matrices_unknown_suffix(tmp_path):
+    one_line_error(run("matrices", "-o", tmp_path / "m.txt"), "m.txt", ".npz or .mat")
+
+
+def test_real_process_exit_code(tmp_path):
+    """The installed entry point itself exits 2 with one line and no traceback."""
+    p = write(tmp_path, "[cutterhead]\nsplit_mass = -1\n")
+    exe = Path(sys.executable).with_name("tbmdyn")
+    proc = subprocess.run([str(exe), "modal", "-c", str(p)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "cutterhead.split_mass" in proc.stderr
+    assert proc.stdout == ""
