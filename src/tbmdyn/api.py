@@ -20,7 +20,7 @@ from tbmdyn.machine.loader import load_machine
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.tbm import TBMModel, build_tbm
 
-__all__ = ["ModalReport", "build", "load_machine", "mean_load_vector", "modal", "static"]
+__all__ = ["ModalReport", "build", "load_machine", "mean_load_vector", "modal", "simulate", "static"]
 
 
 def build(machine: Machine) -> TBMModel:
@@ -95,3 +95,21 @@ def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> Stati
     motors = [label for label in tbm.dofs if label.startswith("motor") and label.endswith(".rz")]
     return static_deflection(tbm.matrices, f, rigid_modes=tbm.rigid_rotation_shape()[:, None],
                              drive_dofs=motors)
+
+
+def simulate(machine: Machine | TBMModel, *, duration: float | None = None, dt: float | None = None,
+             seed: int | None = None, output_every: int | None = None, save_forces: bool = False,
+             force_dt: bool = False, on_progress=None):
+    """Newmark time response through the machine's loads (defaults from ``[solver]``).
+
+    Returns a :class:`tbmdyn.analysis.response.ResponseResult` (time histories of every DOF, the
+    cutting loads, ``summary()``, ``body_summary()``, ``spectrum(label)``, ``to_xarray()``).
+    """
+    from tbmdyn.analysis.response import simulate_model
+
+    tbm = machine if isinstance(machine, TBMModel) else build(machine)
+    solver = tbm.machine.solver
+    return simulate_model(tbm, duration=solver.duration if duration is None else duration,
+                          dt=solver.dt if dt is None else dt, seed=seed,
+                          output_every=solver.output_every if output_every is None else output_every,
+                          save_forces=save_forces, force_dt=force_dt, on_progress=on_progress)

@@ -207,6 +207,93 @@ def static(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     console.print(f"motor torque per motor {result.motor_torque / 1e3:.1f} kN*m")
 
 
+@app.command()
+@guarded
+def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF file (.nc) to write")],
+             config: ConfigOpt = None, set_: SetOpt = None,
+             duration: Annotated[float | None, typer.Option(help="machine time, s")] = None,
+             dt: Annotated[float | None, typer.Option(help="time step, s")] = None,
+             seed: Annotated[int | None, typer.Option(help="random seed of the load fluctuation")] = None,
+             output_every: Annotated[int | None, typer.Option(help="keep every N-th step")] = None,
+             output_rate: Annotated[float | None, typer.Option(help="output samples per second "
+                                                               "(instead of --output-every)")] = None,
+             transient: Annotated[float | None, typer.Option(help="seconds skipped by the summary")] = None,
+             save_forces: Annotated[bool, typer.Option(help="also store the generalized force")] = False,
+             force_dt: Annotated[bool, typer.Option(help="accept a dt coarser than the mesh limit")] = False,
+             summary_json: Annotated[Path | None, typer.Option(help="write the summary as JSON")] = None) -> None:
+    """Newmark time response through the machine's loads; prints a per-body summary."""
+    from tbmdyn import api
+
+    machine = _machine(config, set_)
+    dt_used = machine.solver.dt if dt is None else dt
+    if output_rate is not None:
+        if output_rate <= 0:
+            raise InputError("must be > 0", key="--output-rate")
+        output_every = max(1, round(1.0 / (output_rate * dt_used)))
+    if output.suffix.lower() not in (".nc", ".nc4", ".netcdf"):
+        raise InputError("expected a NetCDF file name ending in .nc", source=str(output), key="--output")
+    if not output.resolve().parent.is_dir():
+        raise InputError("directory does not exist", source=str(output), key="--output")
+    tbm = api.build(machine)
+    with _progress("integrating") as advance:
+        result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
+                              save_forces=save_forces, force_dt=force_dt, on_progress=advance)
+    result.to_netcdf(output)
+    table = result.body_summary(transient)
+    if summary_json is not None:
+        from tbmdyn.output.files import write_text_atomic
+
+        doc = {"seed": result.attrs["seed"], "transient_s": transient if transient is not None
+               else result.default_transient(), "units": "mm or mrad",
+               "rows": [{"body": b, "component": c, **{k: (v if isinstance(v, str) else float(v))
+                                                       for k, v in row.items()}}
+                        for (b, c), row in table.iterrows()]}
+        write_text_atomic(summary_json, json.dumps(doc, indent=1) + "\n", key="--summary-json")
+    _print_summary(table, result, output)
+
+
+def _print_summary(table, result, output: Path) -> None:
+    from rich.table import Table
+
+    console = _console()
+    view = Table(title=f"Displacement summary after {result.default_transient():g} s "
+                 f"(seed {result.attrs['seed']}; mm, mrad)")
+    for col in ("body", "component", "mean", "RMS", "p-p", "max |x|", "unit"):
+        view.add_column(col, justify="left" if col in ("body", "component", "unit") else "right")
+    for (body, comp), row in table.iterrows():
+        view.add_row(body, comp, f"{row['mean']:.4g}", f"{row.rms:.4g}", f"{row.p2p:.4g}",
+                     f"{row.max_abs:.4g}", row.unit)
+    console.print(view)
+    console.print(f"wrote {output}: {len(result.time)} samples of {len(result.dofs)} DOFs")
+
+
+class _progress:
+    """A rich progress bar on a terminal (stderr), silent otherwise; yields an advance callback."""
+
+    def __init__(self, what: str):
+        self.what = what
+        self._bar = None
+
+    def __enter__(self):
+        if not sys.stderr.isatty():
+            return lambda done, total: None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self._bar = Progress(TextColumn(self.what), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                             TimeRemainingColumn(), console=_console(stderr=True), transient=True)
+        self._bar.start()
+        task = self._bar.add_task(self.what, total=1)
+
+        def advance(done: int, total: int) -> None:
+            self._bar.update(task, completed=done, total=max(total, 1))
+
+        return advance
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+
+
 def main() -> None:
     """Entry point of the ``tbmdyn`` script."""
     app()

@@ -51,6 +51,7 @@ ForceCallable = Callable[[int, int], np.ndarray]
 """``force(i_start, i_stop)`` -> rows of the force at steps ``i_start .. i_stop - 1``."""
 
 _MAX_MESHES = 62  # contact states are packed into an int64 bitmask
+_DENSE_C_FRACTION = 0.10  # off-diagonal fill of C above which a dense product beats CSR
 
 
 class NonFiniteResponse(FloatingPointError):
@@ -232,83 +233,100 @@ class NewmarkResult:
 # --------------------------------------------------------------------------------------------
 
 
+@njit(cache=True, fastmath=False, nogil=True, boundscheck=False, inline="always")
+def _axpy_matvec(At, y, out):
+    """``out += At.T @ y`` as column axpys over the rows of ``At`` (contiguous, vectorizes)."""
+    n = y.shape[0]
+    j = 0
+    while j + 4 <= n:
+        f0 = y[j]
+        f1 = y[j + 1]
+        f2 = y[j + 2]
+        f3 = y[j + 3]
+        r0 = At[j]
+        r1 = At[j + 1]
+        r2 = At[j + 2]
+        r3 = At[j + 3]
+        for i in range(out.shape[0]):
+            out[i] += (r0[i] * f0 + r1[i] * f1) + (r2[i] * f2 + r3[i] * f3)
+        j += 4
+    while j < n:
+        fj = y[j]
+        rj = At[j]
+        for i in range(out.shape[0]):
+            out[i] += rj[i] * fj
+        j += 1
+
+
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False)
 def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, gvec,
-                   m_diag, m_is_diag, m_ptr, m_idx, m_val, c_ptr, c_idx, c_val,
+                   m_diag, m_off, m_ptr, m_idx, m_val, c_diag, c_dense, c_ptr, c_idx, c_val,
                    c0, c1, c2, c3, c4, c5, dt, gamma, out_every, out_x, out_v, out_a,
                    store_a, wk):
     """Advance (x, v, a) in place through rows ``k_first .. len(F)-1`` of this chunk.
 
-    Row ``k`` of ``F``/``slots``/``te_coef`` belongs to global step ``step0 + k``. Returns -1 when
-    done, else the chunk row of the first step whose state is not finite (that state is left in
-    x, v, a).
+    Row ``k`` of ``F``/``slots``/``te_coef`` belongs to global step ``step0 + k``. M is applied
+    as ``diag(m_diag)`` plus (if ``m_off``) the CSR off-diagonal part; C as ``diag(c_diag)`` plus
+    the dense ``c_dense`` (when it has rows) or the CSR off-diagonal part. Returns -1 when done,
+    else the chunk row of the first step whose state is not finite (left in x, v, a).
     """
     n = x.shape[0]
     nm = gvec.shape[0]
     use_te = te_coef.shape[0] > 0
+    use_c_dense = c_dense.shape[0] > 0
     w = wk[0]
     u = wk[1]
     fh = wk[2]
     xn = wk[3]
+    g1 = 1.0 - gamma
     for k in range(k_first, F.shape[0]):
         s = slots[k]
         fs = fstate[s]
         frow = F[k]
-        for i in range(n):
-            w[i] = c0 * x[i] + c2 * v[i] + c3 * a[i]
-            u[i] = c1 * x[i] + c4 * v[i] + c5 * a[i]
         # F_hat = F + f_state + M w + C u (+ TE force)
-        if m_is_diag:
+        for i in range(n):
+            xi = x[i]
+            vi = v[i]
+            ai = a[i]
+            wi = c0 * xi + c2 * vi + c3 * ai
+            ui = c1 * xi + c4 * vi + c5 * ai
+            w[i] = wi
+            u[i] = ui
+            fh[i] = (frow[i] + fs[i]) + (m_diag[i] * wi + c_diag[i] * ui)
+        if m_off:
             for i in range(n):
-                fh[i] = frow[i] + fs[i] + m_diag[i] * w[i]
-        else:
-            for i in range(n):
-                acc = frow[i] + fs[i]
+                acc = 0.0
                 for p in range(m_ptr[i], m_ptr[i + 1]):
                     acc += m_val[p] * w[m_idx[p]]
-                fh[i] = acc
-        for i in range(n):
-            acc = fh[i]
-            for p in range(c_ptr[i], c_ptr[i + 1]):
-                acc += c_val[p] * u[c_idx[p]]
-            fh[i] = acc
+                fh[i] += acc
+        if use_c_dense:
+            _axpy_matvec(c_dense, u, fh)
+        else:
+            for i in range(n):
+                acc = 0.0
+                for p in range(c_ptr[i], c_ptr[i + 1]):
+                    acc += c_val[p] * u[c_idx[p]]
+                fh[i] += acc
         if use_te:
             for j in range(nm):
                 cj = te_coef[k, j]
                 gj = gvec[j]
                 for i in range(n):
                     fh[i] += cj * gj[i]
-        # x_{n+1} = K_hat^-1 F_hat as column axpys of the stored transpose (vectorizes).
-        kt = kinv_t[s]
+        # x_{n+1} = K_hat^-1 F_hat
         for i in range(n):
             xn[i] = 0.0
-        j = 0
-        while j + 4 <= n:
-            f0 = fh[j]
-            f1 = fh[j + 1]
-            f2 = fh[j + 2]
-            f3 = fh[j + 3]
-            r0 = kt[j]
-            r1 = kt[j + 1]
-            r2 = kt[j + 2]
-            r3 = kt[j + 3]
-            for i in range(n):
-                xn[i] += (r0[i] * f0 + r1[i] * f1) + (r2[i] * f2 + r3[i] * f3)
-            j += 4
-        while j < n:
-            fj = fh[j]
-            rj = kt[j]
-            for i in range(n):
-                xn[i] += rj[i] * fj
-            j += 1
-        bad = 0.0
+        _axpy_matvec(kinv_t[s], fh, xn)
+        good = True
         for i in range(n):
-            an = c0 * (xn[i] - x[i]) - c2 * v[i] - c3 * a[i]
-            v[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * an)
+            xi = xn[i]
+            an = c0 * (xi - x[i]) - c2 * v[i] - c3 * a[i]
+            vi = v[i] + dt * (g1 * a[i] + gamma * an)
+            good &= (abs(xi) < np.inf) & (abs(vi) < np.inf) & (abs(an) < np.inf)
+            x[i] = xi
+            v[i] = vi
             a[i] = an
-            x[i] = xn[i]
-            bad += x[i] * 0.0 + v[i] * 0.0 + an * 0.0
-        if bad != 0.0:  # NaN (or inf * 0) somewhere
+        if not good:
             return k
         step = step0 + k
         if step % out_every == 0:
@@ -507,14 +525,20 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         if np.any(m_diag <= 0.0):
             raise ValueError(f"M: must be positive definite; diagonal entry {int(np.argmin(m_diag))}"
                              f" is {m_diag.min():.3g}")
-        m_ptr, m_idx, m_val = np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0)
     else:
         try:
             np.linalg.cholesky(Md)
         except np.linalg.LinAlgError:
             raise ValueError("M: must be symmetric positive definite") from None
-        m_ptr, m_idx, m_val = _csr(Md)
-    c_ptr, c_idx, c_val = _csr(Cd)
+    m_ptr, m_idx, m_val = _csr(Md - np.diag(m_diag))
+    c_diag = np.ascontiguousarray(np.diag(Cd))
+    c_offdiag = Cd - np.diag(c_diag)
+    if np.count_nonzero(c_offdiag) > _DENSE_C_FRACTION * n * n:
+        c_dense = np.ascontiguousarray(c_offdiag.T)
+        c_ptr, c_idx, c_val = _csr(np.zeros((n, n)))
+    else:
+        c_dense = np.zeros((0, n))
+        c_ptr, c_idx, c_val = _csr(c_offdiag)
 
     if callable(force):
         force_fn: ForceCallable = force
@@ -603,8 +627,8 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     i_start, i_stop = 0, first_stop
     while True:
         status = _newmark_chunk(x, v, a, F, 1 if i_start == 0 else 0, i_start, slots,
-                                cache.kinv_t, cache.fstate, te, gvec, m_diag, m_is_diag,
-                                m_ptr, m_idx, m_val, c_ptr, c_idx, c_val,
+                                cache.kinv_t, cache.fstate, te, gvec, m_diag, not m_is_diag,
+                                m_ptr, m_idx, m_val, c_diag, c_dense, c_ptr, c_idx, c_val,
                                 c0, c1, c2, c3, c4, c5, dt, gamma, output_every,
                                 out_x, out_v, out_a, store_acceleration, wk)
         if status >= 0:

@@ -114,6 +114,11 @@ class BodyLoads:
         return out
 
 
+TIME_BLOCK = 128
+"""Times processed together by the kernel: cutter-major within a block of times keeps each
+cutter's zone and sector branches predictable and the block's sums in cache."""
+
+
 @njit(cache=True)
 def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_tab, fr_tab,
                    z_bot, z_top, psi_c, psi_s, a_l, nodes, first_node, h, fluctuate,
@@ -122,111 +127,120 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
     nc = radius.shape[0]
     nz = z_bot.shape[0]
     ns = psi_c.shape[0]
-    last = nodes.shape[0] - 1
-    sx = np.zeros(ns)
-    sy = np.zeros(ns)
-    sz = np.zeros(ns)
-    for i in range(nt):
-        ang = omega * t[i]
-        ct = math.cos(ang)
-        st = math.sin(ang)
-        j = 0
-        w = 0.0
-        if fluctuate:
-            u = t[i] / h
-            if u < 0.0:
-                u = 0.0
-            j = int(math.floor(u))
-            w = u - j
-            j -= first_node
-            if j >= last:
-                j = last - 1
-                w = 1.0
-        for q in range(ns):
-            sx[q] = 0.0
-            sy[q] = 0.0
-            sz[q] = 0.0
-        f_l = 0.0
-        t_l = 0.0
-        m_x = 0.0
-        m_y = 0.0
-        f_x = 0.0
-        f_y = 0.0
-        for k in range(nc):
-            c = c0[k] * ct - s0[k] * st
-            s = s0[k] * ct + c0[k] * st
-            r = radius[k]
-            y = r * s
-            zi = -1
-            for q in range(nz):
-                if y >= z_bot[q] and y < z_top[q]:
-                    zi = q
-                    break
-            if zi < 0:  # only at the very edge of a covered face: take the nearest zone
-                best = np.inf
-                for q in range(nz):
-                    d = max(z_bot[q] - y, y - z_top[q])
-                    if d < best:
-                        best = d
-                        zi = q
-            fn = fn_tab[k, zi]
-            fr = fr_tab[k, zi]
+    last = nodes.shape[1] - 1
+    nb = TIME_BLOCK
+    ct = np.empty(nb)
+    st = np.empty(nb)
+    jj = np.zeros(nb, dtype=np.int64)
+    ww = np.zeros(nb)
+    acc = np.empty((nb, 6))          # F_L T_L M_X M_Y F_X F_Y
+    sacc = np.empty((nb, ns, 3))     # global x y z load on each split
+    for i0 in range(0, nt, nb):
+        m = min(nb, nt - i0)
+        for i in range(m):
+            ang = omega * t[i0 + i]
+            ct[i] = math.cos(ang)
+            st[i] = math.sin(ang)
             if fluctuate:
-                g = (1.0 - w) * nodes[j, k] + w * nodes[j + 1, k]
-                fn *= g
-                fr *= g
-            fa = fn * cos_tilt[k]
-            frad = fn * sin_tilt[k]
-            # resultants (cutters on rock) = minus the load on the machine
-            f_l += fa
-            t_l += fr * r
-            m_x += fa * r * s
-            m_y -= fa * r * c
-            fx = frad * c - fr * s  # = -(load x)
-            fy = frad * s + fr * c  # = -(load y)
-            f_x += fx
-            f_y += fy
-            if on_split[k] and ns > 0:
-                best = -2.0
-                iq = 0
-                for q in range(ns):
-                    d = c * psi_c[q] + s * psi_s[q]
-                    if d > best:
-                        best = d
-                        iq = q
-                sx[iq] -= fx
-                sy[iq] -= fy
-                sz[iq] -= fa
-        res[i, 0] = f_l
-        res[i, 1] = t_l
-        res[i, 2] = m_x
-        res[i, 3] = m_y
-        res[i, 4] = f_x
-        res[i, 5] = f_y
-        cx = -f_x
-        cy = -f_y
-        cz = -f_l
-        mx = -m_x
-        my = -m_y
-        mz = -t_l
-        for q in range(ns):
-            tau = -psi_s[q] * sx[q] + psi_c[q] * sy[q]
-            splits[i, q, 0] = tau
-            splits[i, q, 1] = psi_c[q] * sx[q] + psi_s[q] * sy[q]
-            splits[i, q, 2] = sz[q]
-            cx -= sx[q]
-            cy -= sy[q]
-            cz -= sz[q]
-            # minus the moment of the split force at a_i = a_L*e_r(psi_q) about the origin
-            mx -= a_l * psi_s[q] * sz[q]
-            my += a_l * psi_c[q] * sz[q]
-            mz -= a_l * tau
-        center[i, 0] = cx
-        center[i, 1] = cy
-        center[i, 2] = cz
-        center[i, 3] = mx
-        center[i, 4] = my
-        center[i, 5] = mz
+                u = t[i0 + i] / h
+                if u < 0.0:
+                    u = 0.0
+                j = int(math.floor(u))
+                w = u - j
+                j -= first_node
+                if j >= last:
+                    j = last - 1
+                    w = 1.0
+                jj[i] = j
+                ww[i] = w
+            for a in range(6):
+                acc[i, a] = 0.0
+            for q in range(ns):
+                for a in range(3):
+                    sacc[i, q, a] = 0.0
+        for k in range(nc):
+            r = radius[k]
+            ck = c0[k]
+            sk = s0[k]
+            cb = cos_tilt[k]
+            sb = sin_tilt[k]
+            split_cutter = on_split[k] and ns > 0
+            for i in range(m):
+                c = ck * ct[i] - sk * st[i]
+                s = sk * ct[i] + ck * st[i]
+                y = r * s
+                zi = -1
+                for q in range(nz):
+                    if y >= z_bot[q] and y < z_top[q]:
+                        zi = q
+                        break
+                if zi < 0:  # only at the very edge of a covered face: take the nearest zone
+                    best = np.inf
+                    for q in range(nz):
+                        d = max(z_bot[q] - y, y - z_top[q])
+                        if d < best:
+                            best = d
+                            zi = q
+                fn = fn_tab[k, zi]
+                fr = fr_tab[k, zi]
+                if fluctuate:
+                    j = jj[i]
+                    g = (1.0 - ww[i]) * nodes[k, j] + ww[i] * nodes[k, j + 1]
+                    fn *= g
+                    fr *= g
+                fa = fn * cb
+                frad = fn * sb
+                fx = frad * c - fr * s  # resultant part = -(load x)
+                fy = frad * s + fr * c  # resultant part = -(load y)
+                # resultants (cutters on rock) = minus the load on the machine
+                acc[i, 0] += fa
+                acc[i, 1] += fr * r
+                acc[i, 2] += fa * r * s
+                acc[i, 3] -= fa * r * c
+                acc[i, 4] += fx
+                acc[i, 5] += fy
+                if split_cutter:
+                    best = -2.0
+                    iq = 0
+                    for q in range(ns):
+                        d = c * psi_c[q] + s * psi_s[q]
+                        if d > best:
+                            best = d
+                            iq = q
+                    sacc[i, iq, 0] -= fx
+                    sacc[i, iq, 1] -= fy
+                    sacc[i, iq, 2] -= fa
+        for i in range(m):
+            ii = i0 + i
+            for a in range(6):
+                res[ii, a] = acc[i, a]
+            cx = -acc[i, 4]
+            cy = -acc[i, 5]
+            cz = -acc[i, 0]
+            mx = -acc[i, 2]
+            my = -acc[i, 3]
+            mz = -acc[i, 1]
+            for q in range(ns):
+                sx = sacc[i, q, 0]
+                sy = sacc[i, q, 1]
+                sz = sacc[i, q, 2]
+                tau = -psi_s[q] * sx + psi_c[q] * sy
+                splits[ii, q, 0] = tau
+                splits[ii, q, 1] = psi_c[q] * sx + psi_s[q] * sy
+                splits[ii, q, 2] = sz
+                cx -= sx
+                cy -= sy
+                cz -= sz
+                # minus the moment about the origin of the split force at a_q = a_L*e_r(psi_q)
+                mx -= a_l * psi_s[q] * sz
+                my += a_l * psi_c[q] * sz
+                mz -= a_l * tau
+            center[ii, 0] = cx
+            center[ii, 1] = cy
+            center[ii, 2] = cz
+            center[ii, 3] = mx
+            center[ii, 4] = my
+            center[ii, 5] = mz
 
 
 class CutterLoads:
@@ -305,7 +319,8 @@ class CutterLoads:
             _cutter_kernel(t, self.omega, self.layout.radius, self._c0, self._s0,
                            self._cos_tilt, self._sin_tilt, self._on_split, self.normal_table,
                            self.rolling_table, self.zones.bottom, self.zones.top, self._psi_c,
-                           self._psi_s, self.split_radius, nodes, first, h, fluctuate,
+                           self._psi_s, self.split_radius, np.ascontiguousarray(nodes.T), first,
+                           h, fluctuate,
                            center, splits, res)
         return BodyLoads(t, center, splits, res)
 

@@ -1,0 +1,285 @@
+"""Time response of a machine (MODEL.md §7-§9): loads, drive control, mesh, Newmark, summary.
+
+The motion is integrated about the static equilibrium ``x_s`` under the mean loads, so the large
+static offset costs no digits: ``x = x_s + y``. The speed controller of each motor,
+``T_m = T_m0 - c_e dtheta_m/dt - k_e theta_m`` (MODEL.md §7), is linear in the state and enters
+exactly as a spring ``k_e`` and dashpot ``c_e`` from each motor to ground; ``T_m0`` balances the
+mean load torque, so the rigid rotation does not drift. Rotational DOFs are vibration angles
+relative to the rigid rotation at the set speed.
+
+Results hold the total displacement ``x_s + y`` (m, rad) at the output steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from tbmdyn.analysis.forcing import generalized_load
+from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate
+from tbmdyn.errors import InputError
+from tbmdyn.model.tbm import TBMModel
+
+STEPS_PER_MESH_PERIOD = 20
+"""The coarsest step accepted without ``force_dt``: 20 steps per mesh period resolve the
+rectangular stiffness wave's switching (its shortest plateau is (2 - contact ratio) periods)."""
+
+MAX_OUTPUT_BYTES = 4 * 1024**3
+"""Largest output kept in memory; beyond it, decimate with ``output_every``."""
+
+RESULTANT_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
+
+
+@dataclass(frozen=True)
+class DriveControl:
+    """Per-motor speed-loop gains (N*m/rad, N*m*s/rad) and the balancing mean torque (N*m)."""
+
+    stiffness: float
+    damping: float
+    mean_torque: float
+    motor_dofs: tuple[int, ...]
+
+
+def motor_indices(tbm: TBMModel) -> tuple[int, ...]:
+    return tuple(i for i, label in enumerate(tbm.dofs) if label.startswith("motor") and label.endswith(".rz"))
+
+
+def controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarray, np.ndarray]:
+    """(C, K) with each motor's speed loop added as a dashpot and spring to ground."""
+    C = tbm.matrices.C.copy()
+    K = tbm.matrices.K.copy()
+    for i in control.motor_dofs:
+        K[i, i] += control.stiffness
+        C[i, i] += control.damping
+    return C, K
+
+
+def balancing_torque(tbm: TBMModel, mean_load: np.ndarray) -> float:
+    """Per-motor torque making the mean load do no work on the rigid drive rotation."""
+    r = tbm.rigid_rotation_shape()
+    motors = motor_indices(tbm)
+    return -float(r @ mean_load) / float(sum(r[i] for i in motors))
+
+
+@dataclass
+class ResponseResult:
+    """Time histories of every DOF, the loads behind them and their summary.
+
+    ``displacement``/``velocity`` (n_out, n) in m, rad (and per s); ``loads`` (n_out, 6) the
+    paper's F_L, T_L, M_X, M_Y, F_X, F_Y (N, N*m); ``force`` (n_out, n) the generalized force
+    when saved. ``static`` is the equilibrium the motion was integrated about.
+    """
+
+    time: np.ndarray
+    dofs: tuple[str, ...]
+    displacement: np.ndarray
+    velocity: np.ndarray
+    loads: np.ndarray
+    static: np.ndarray
+    force: np.ndarray | None
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def sample_interval(self) -> float:
+        return float(self.time[1] - self.time[0]) if len(self.time) > 1 else math.nan
+
+    def default_transient(self) -> float:
+        """Window skipped by default: 10 % of the record, at most 1 s."""
+        return min(1.0, 0.1 * float(self.time[-1] - self.time[0]))
+
+    def _window(self, transient: float | None) -> slice:
+        skip = self.default_transient() if transient is None else transient
+        start = int(np.searchsorted(self.time, self.time[0] + skip - 1e-12))
+        if start >= len(self.time) - 1:
+            raise InputError(f"transient {skip:g} s leaves no samples of the {self.time[-1]:g} s record",
+                             key="--transient")
+        return slice(start, None)
+
+    def index(self, label: str) -> int:
+        try:
+            return self.dofs.index(label)
+        except ValueError:
+            raise KeyError(f"no DOF {label!r}") from None
+
+    def select(self, labels: str | Sequence[str]) -> pd.DataFrame:
+        """Displacement time histories of ``labels`` (a label, a list, or a body name)."""
+        if isinstance(labels, str):
+            labels = [labels] if "." in labels else [d for d in self.dofs if d.split(".")[0] == labels]
+        cols = [self.index(lb) for lb in labels]
+        return pd.DataFrame(self.displacement[:, cols], index=pd.Index(self.time, name="time_s"),
+                            columns=list(labels))
+
+    def loads_frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(RESULTANT_NAMES))
+
+    def summary(self, transient: float | None = None) -> pd.DataFrame:
+        """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad)."""
+        x = self.displacement[self._window(transient)]
+        return _stats(x, list(self.dofs))
+
+    def body_summary(self, transient: float | None = None) -> pd.DataFrame:
+        """Per body and component, in mm (translations) or mrad (rotations), with the radial
+        magnitude ``sqrt(x^2 + y^2)`` (pinions: ``sqrt(h^2 + v^2)``) where a body has both."""
+        x = self.displacement[self._window(transient)]
+        cols, labels = [x], list(self.dofs)
+        for body, (a, b) in _radial_pairs(self.dofs).items():
+            cols.append(np.hypot(x[:, a], x[:, b])[:, None])
+            labels.append(f"{body}.radial")
+        frame = _stats(np.hstack(cols), labels) * 1e3
+        frame["unit"] = ["mrad" if lb.split(".")[1] in ("rx", "ry", "rz") else "mm" for lb in labels]
+        body = [lb.split(".")[0] for lb in labels]
+        comp = [lb.split(".")[1] for lb in labels]
+        frame.index = pd.MultiIndex.from_arrays([body, comp], names=["body", "component"])
+        return frame
+
+    def spectrum(self, label: str, transient: float | None = None, nperseg: int | None = None
+                 ) -> pd.Series:
+        """Welch power spectral density of a DOF's displacement (unit^2/Hz) over frequency (Hz)."""
+        from scipy.signal import welch
+
+        x = self.displacement[self._window(transient), self.index(label)]
+        fs = 1.0 / self.sample_interval
+        seg = nperseg or min(len(x), max(256, int(4 * fs)))
+        f, p = welch(x - x.mean(), fs=fs, nperseg=seg)
+        return pd.Series(p, index=pd.Index(f, name="frequency_hz"), name=label)
+
+    def to_xarray(self):
+        import xarray as xr
+
+        data = {
+            "displacement": (("time", "dof"), self.displacement, {"units": "m or rad"}),
+            "velocity": (("time", "dof"), self.velocity, {"units": "m/s or rad/s"}),
+            "loads": (("time", "load"), self.loads, {"units": "N or N*m",
+                                                     "long_name": "cutting loads F_L T_L M_X M_Y F_X F_Y"}),
+            "static": (("dof",), self.static, {"units": "m or rad"}),
+        }
+        if self.force is not None:
+            data["force"] = (("time", "dof"), self.force, {"units": "N or N*m"})
+        return xr.Dataset(data, coords={"time": ("time", self.time, {"units": "s"}),
+                                        "dof": list(self.dofs), "load": list(RESULTANT_NAMES)},
+                          attrs=dict(self.attrs))
+
+    def to_netcdf(self, path) -> None:
+        """Write the dataset (h5netcdf) atomically."""
+        from tbmdyn.output.files import atomic_path
+
+        with atomic_path(path) as tmp:
+            self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
+
+
+def _stats(x: np.ndarray, labels: list[str]) -> pd.DataFrame:
+    mean = x.mean(axis=0)
+    return pd.DataFrame({"mean": mean, "rms": np.sqrt(((x - mean) ** 2).mean(axis=0)),
+                         "p2p": x.max(axis=0) - x.min(axis=0), "max_abs": np.abs(x).max(axis=0)},
+                        index=pd.Index(labels, name="dof"))
+
+
+def _radial_pairs(dofs: Sequence[str]) -> dict[str, tuple[int, int]]:
+    pairs = {}
+    # splits are left out: their tau carries the drive's rigid-rotation excursion a_L * rz
+    for a_name, b_name in (("x", "y"), ("h", "v")):
+        for i, label in enumerate(dofs):
+            body, dof = label.split(".")
+            if dof == a_name and f"{body}.{b_name}" in dofs:
+                pairs[body] = (i, dofs.index(f"{body}.{b_name}"))
+    return pairs
+
+
+def check_step(tbm: TBMModel, dt: float, *, force_dt: bool = False) -> None:
+    """Refuse a dt that cannot resolve the mesh period (unless forced)."""
+    if not dt > 0:
+        raise InputError(f"dt must be > 0, got {dt:g}", key="solver.dt")
+    f_m = tbm.derived.mesh_frequency_hz
+    limit = 1.0 / (STEPS_PER_MESH_PERIOD * f_m)
+    if dt > limit and not force_dt and tbm.machine.drive.mesh_model == "time-varying":
+        raise InputError(f"dt = {dt:g} s does not resolve the mesh period {1 / f_m:.4g} s: use dt <= {limit:.3g} s "
+                         f"({STEPS_PER_MESH_PERIOD} steps per period) or --force-dt", key="solver.dt")
+
+
+def simulate_model(tbm: TBMModel, *, duration: float, dt: float, seed: int | None = None,
+                   output_every: int = 1, save_forces: bool = False, force_dt: bool = False,
+                   on_progress: Callable[[int, int], None] | None = None,
+                   chunk_steps: int = 65536) -> ResponseResult:
+    """Integrate the compiled machine ``tbm`` through its loads for ``duration`` seconds."""
+    from tbmdyn.excitation.loads import make_loads
+
+    machine = tbm.machine
+    solver = machine.solver
+    check_step(tbm, dt, force_dt=force_dt)
+    if not duration > 0:
+        raise InputError(f"duration must be > 0, got {duration:g}", key="solver.duration")
+    if output_every < 1:
+        raise InputError("must be >= 1", key="--output-every")
+    n_steps = int(round(duration / dt))
+    n = len(tbm.dofs)
+    n_out = n_steps // output_every + 1
+    arrays = 3 if save_forces else 2
+    need = n_out * n * 8 * arrays
+    if need > MAX_OUTPUT_BYTES:
+        raise InputError(f"the output would take {need / 1024**3:.1f} GiB (limit {MAX_OUTPUT_BYTES / 1024**3:.0f} "
+                         f"GiB): decimate with --output-every (e.g. {math.ceil(need / MAX_OUTPUT_BYTES) * output_every})",
+                         key="--output-every")
+    if seed is not None:
+        machine = machine.model_copy(deep=True)
+        machine.loads.seed = int(seed)
+    loads = make_loads(machine)
+    mean_f = generalized_load(tbm, loads.mean_loads())[0]
+    motors = motor_indices(tbm)
+    d = tbm.derived
+    control = DriveControl(d.speed_loop_stiffness, d.speed_loop_damping, balancing_torque(tbm, mean_f), motors)
+    motor_u = np.zeros(n)
+    motor_u[list(motors)] = control.mean_torque
+    C, K = controlled_matrices(tbm, control)
+    f_static = mean_f + motor_u
+    x_s = np.linalg.solve(K, f_static)
+
+    mesh = None
+    if machine.drive.mesh_model == "time-varying" and len(tbm.mesh_links):
+        mesh = MeshVariation.rectangular(
+            tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=d.mesh_frequency_hz,
+            contact_ratio=machine.drive.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
+            phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s,
+            te_amplitude=machine.drive.transmission_error)
+
+    keep_loads = np.empty((n_out, 6))
+    keep_force = np.empty((n_out, n)) if save_forces else None
+
+    def force(i_start: int, i_stop: int) -> np.ndarray:
+        t = np.arange(i_start, i_stop) * dt
+        bl = loads.body_loads(t)
+        f = generalized_load(tbm, bl)
+        f += motor_u
+        rows = np.arange(i_start, i_stop)
+        kept = rows % output_every == 0
+        out_rows = rows[kept] // output_every
+        keep_loads[out_rows] = bl.resultants[kept]
+        if keep_force is not None:
+            keep_force[out_rows] = f[kept]
+        f -= f_static
+        return f
+
+    y0 = np.zeros(n) if solver.start == "static" else -x_s
+    try:
+        res = integrate(tbm.matrices.M, C, K, force, dt, n_steps, mesh=mesh, beta=solver.beta,
+                        gamma=solver.gamma, x0=y0, v0=np.zeros(n), output_every=output_every,
+                        chunk_steps=chunk_steps, on_chunk=on_progress)
+    except NonFiniteResponse as exc:
+        raise InputError(f"the response became non-finite at {tbm.dofs[exc.dof_index]} at t = {exc.time:.6g} s "
+                         "(unstable parameters or step)", key="solver") from None
+    except ValueError as exc:
+        raise InputError(str(exc), key="solver") from None
+    from tbmdyn import __version__
+    from tbmdyn.machine.describe import commented_toml
+
+    attrs = {"config_toml": commented_toml(machine), "seed": int(machine.loads.seed),
+             "tbmdyn_version": __version__, "dt": dt, "output_every": output_every,
+             "beta": solver.beta, "gamma": solver.gamma, "start": solver.start,
+             "mesh_model": machine.drive.mesh_model, "speed_rpm": machine.operation.speed_rpm,
+             "motor_mean_torque_nm": control.mean_torque, "factorizations": res.factorizations}
+    return ResponseResult(time=res.time, dofs=tuple(tbm.dofs), displacement=res.displacement + x_s,
+                          velocity=res.velocity, loads=keep_loads, static=x_s, force=keep_force, attrs=attrs)
