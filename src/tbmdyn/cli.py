@@ -235,7 +235,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
     if not output.resolve().parent.is_dir():
         raise InputError("directory does not exist", source=str(output), key="--output")
     tbm = api.build(machine)
-    with _progress("integrating") as advance:
+    with _Progress("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
                               save_forces=save_forces, force_dt=force_dt, on_progress=advance)
     result.to_netcdf(output)
@@ -267,7 +267,7 @@ def _print_summary(table, result, output: Path) -> None:
     console.print(f"wrote {output}: {len(result.time)} samples of {len(result.dofs)} DOFs")
 
 
-class _progress:
+class _Progress:
     """A rich progress bar on a terminal (stderr), silent otherwise; yields an advance callback."""
 
     def __init__(self, what: str):

@@ -215,14 +215,15 @@ def simulate_model(tbm: TBMModel, *, duration: float, dt: float, seed: int | Non
         raise InputError(f"duration must be > 0, got {duration:g}", key="solver.duration")
     if output_every < 1:
         raise InputError("must be >= 1", key="--output-every")
-    n_steps = int(round(duration / dt))
+    n_steps = round(duration / dt)
     n = len(tbm.dofs)
     n_out = n_steps // output_every + 1
     arrays = 3 if save_forces else 2
     need = n_out * n * 8 * arrays
     if need > MAX_OUTPUT_BYTES:
-        raise InputError(f"the output would take {need / 1024**3:.1f} GiB (limit {MAX_OUTPUT_BYTES / 1024**3:.0f} "
-                         f"GiB): decimate with --output-every (e.g. {math.ceil(need / MAX_OUTPUT_BYTES) * output_every})",
+        raise InputError(f"the output would take {need / 1024**3:.1f} GiB "
+                         f"(limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): decimate with "
+                         f"--output-every (e.g. {math.ceil(need / MAX_OUTPUT_BYTES) * output_every})",
                          key="--output-every")
     if seed is not None:
         machine = machine.model_copy(deep=True)
