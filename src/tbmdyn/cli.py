@@ -157,7 +157,9 @@ def _print_modal(report, n: int) -> None:
 @app.command()
 @guarded
 def matrices(output: Annotated[Path, typer.Option("--output", "-o", help=".npz or .mat file")],
-             config: ConfigOpt = None, set_: SetOpt = None) -> None:
+             config: ConfigOpt = None, set_: SetOpt = None,
+             speed_loop: Annotated[bool, typer.Option(help="add the motors' speed loop (the time-domain "
+                                                      "matrices of simulate)")] = False) -> None:
     """Write M, C, K (SI) and the DOF labels to .npz or MATLAB .mat (by suffix)."""
     import numpy as np
 
@@ -170,8 +172,12 @@ def matrices(output: Annotated[Path, typer.Option("--output", "-o", help=".npz o
                          key="--output")
     tbm = api.build(_machine(config, set_))
     mats = tbm.matrices
-    data = {"M": mats.M, "C": mats.C, "K": mats.K, "dofs": np.array(mats.dofs),
-            "mesh_vectors": tbm.mesh_vectors}
+    C, K = mats.C, mats.K
+    if speed_loop:
+        from tbmdyn.analysis.response import speed_loop_matrices
+
+        C, K = speed_loop_matrices(tbm)
+    data = {"M": mats.M, "C": C, "K": K, "dofs": np.array(mats.dofs), "mesh_vectors": tbm.mesh_vectors}
     with atomic_path(output) as tmp:
         if suffix == ".npz":
             with open(tmp, "wb") as fh:

@@ -194,10 +194,6 @@ class MeshVariation:
         dk = self.stiffness_at(np.array([t]))[0] - self.k_mean
         return np.asarray(K_base, dtype=np.float64) + self.vectors.T @ (dk[:, None] * self.vectors)
 
-    def _codes(self, bits: np.ndarray) -> np.ndarray:
-        weights = np.left_shift(np.int64(1), np.arange(self.n_meshes, dtype=np.int64))
-        return (bits.astype(np.int64) * weights).sum(axis=1)
-
 
 @dataclass
 class NewmarkResult:
@@ -231,6 +227,46 @@ class NewmarkResult:
 # --------------------------------------------------------------------------------------------
 # numba kernel
 # --------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def _contact_slots(t0, dt, i_start, freq, phase, duty, k_high, k_low, te_amp, known, n_known,
+                   k_begin, slots, te):
+    """Contact-state slot (and TE coefficient) of steps ``i_start + k``, ``k >= k_begin``.
+
+    Mesh ``j`` is in double contact iff ``frac(freq t + phase_j) < duty_j``, ``t = t0 + i dt``
+    (the same floating-point operations as :meth:`MeshVariation.contact`). The state's bitmask
+    is looked up in ``known[:n_known]`` (slot = position). Returns ``(-1, 0)`` when every row is
+    filled, else ``(k, code)`` for the first row whose state is not known yet.
+    """
+    nm = phase.shape[0]
+    use_te = te.shape[0] > 0
+    last = 0
+    for k in range(k_begin, slots.shape[0]):
+        t = t0 + float(i_start + k) * dt
+        code = 0
+        for j in range(nm):
+            uj = t * freq + phase[j]
+            fr = uj - math.floor(uj)
+            high = fr < duty[j]
+            if high:
+                code |= 1 << j
+            if use_te:
+                kj = k_high[j] if high else k_low[j]
+                te[k, j] = kj * (te_amp * math.sin(2.0 * math.pi * fr))
+        if n_known > 0 and known[last] == code:
+            slots[k] = last
+            continue
+        found = -1
+        for q in range(n_known):
+            if known[q] == code:
+                found = q
+                break
+        if found < 0:
+            return k, code
+        last = found
+        slots[k] = found
+    return -1, 0
 
 
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False, inline="always")
@@ -405,19 +441,18 @@ class _StateCache:
         self.K_hat_base = K_hat_base
         self.mesh = mesh
         self.n = n
-        self.codes: dict[int, int] = {}
-        cap = 4 if mesh is None else 2 * mesh.n_meshes + 2
-        self.kinv_t = np.zeros((cap, n, n))
-        self.fstate = np.zeros((cap, n))
+        self.count = 0
+        cap = 1 if mesh is None else 2 * mesh.n_meshes + 2
+        self.known = np.zeros(cap, np.int64)  # contact-state bitmask of each slot
+        self.kinv_t = np.zeros((cap, n, n))  # transpose of K_hat^-1 of each slot
+        self.fstate = np.zeros((cap, n))  # parametric force -sum_j dk_j p_j g_j of each slot
 
-    @property
-    def count(self) -> int:
-        return len(self.codes)
-
-    def _add(self, code: int) -> int:
-        slot = len(self.codes)
+    def add(self, code: int) -> int:
+        """Invert K_hat of contact state ``code`` into a new slot; returns the slot."""
+        slot = self.count
         if slot == self.kinv_t.shape[0]:
             grow = self.kinv_t.shape[0]
+            self.known = np.concatenate([self.known, np.zeros(grow, np.int64)])
             self.kinv_t = np.concatenate([self.kinv_t, np.zeros((grow, self.n, self.n))])
             self.fstate = np.concatenate([self.fstate, np.zeros((grow, self.n))])
         K_hat = self.K_hat_base.copy()
@@ -436,16 +471,9 @@ class _StateCache:
         if not np.all(np.isfinite(inv)):
             raise ValueError(f"K_hat is numerically singular in contact state {code:#x}")
         self.kinv_t[slot] = inv.T
-        self.codes[code] = slot
+        self.known[slot] = code
+        self.count += 1
         return slot
-
-    def slots_for(self, codes: np.ndarray) -> np.ndarray:
-        uniq, inverse = np.unique(codes, return_inverse=True)
-        lookup = np.empty(len(uniq), dtype=np.int64)
-        for i, code in enumerate(uniq.tolist()):
-            slot = self.codes.get(code)
-            lookup[i] = self._add(code) if slot is None else slot
-        return lookup[inverse.ravel()]
 
 
 def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
@@ -560,6 +588,8 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     c5 = dt * (gamma / (2.0 * beta) - 1.0)
 
     cache = _StateCache(Kd + c0 * Md + c1 * Cd, mesh, n)
+    if mesh is None:
+        cache.add(0)
     use_te = mesh is not None and mesh.te_amplitude != 0.0
     m_count = 0 if mesh is None else mesh.n_meshes
     gvec = np.zeros((0, n)) if mesh is None else np.ascontiguousarray(mesh.vectors)
@@ -575,15 +605,16 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         """Per-step contact-state slots and TE coefficients for steps i_start..i_stop-1."""
         if mesh is None:
             return np.zeros(i_stop - i_start, np.int64), no_te
-        t = t0 + np.arange(i_start, i_stop, dtype=np.float64) * dt
-        bits = mesh.contact(t)
-        slots = cache.slots_for(mesh._codes(bits))
-        if use_te:
-            k = np.where(bits, mesh.k_high, mesh.k_low)
-            te = np.ascontiguousarray(k * mesh.transmission_error_at(t))
-        else:
-            te = no_te
-        return slots, te
+        slots = np.empty(i_stop - i_start, np.int64)
+        te = np.empty((i_stop - i_start, m_count)) if use_te else no_te
+        k = 0
+        while True:
+            k, code = _contact_slots(t0, dt, i_start, mesh.frequency_hz, mesh.phase, mesh.duty,
+                                     mesh.k_high, mesh.k_low, mesh.te_amplitude, cache.known,
+                                     cache.count, k, slots, te)
+            if k < 0:
+                return slots, te
+            cache.add(code)
 
     def fail(step: int, xs: np.ndarray, vs: np.ndarray, as_: np.ndarray) -> NonFiniteResponse:
         bad = ~(np.isfinite(xs) & np.isfinite(vs) & np.isfinite(as_))

@@ -59,6 +59,13 @@ def controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarra
     return C, K
 
 
+def speed_loop_matrices(tbm: TBMModel) -> tuple[np.ndarray, np.ndarray]:
+    """(C, K) of the time-domain model: the machine's with the motors' speed loops."""
+    d = tbm.derived
+    return controlled_matrices(tbm, DriveControl(d.speed_loop_stiffness, d.speed_loop_damping, 0.0,
+                                                 motor_indices(tbm)))
+
+
 def balancing_torque(tbm: TBMModel, mean_load: np.ndarray) -> float:
     """Per-motor torque making the mean load do no work on the rigid drive rotation."""
     r = tbm.rigid_rotation_shape()

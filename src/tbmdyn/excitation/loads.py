@@ -115,17 +115,53 @@ class BodyLoads:
 
 
 TIME_BLOCK = 128
-"""Times processed together by the kernel: cutter-major within a block of times keeps each
-cutter's zone and sector branches predictable and the block's sums in cache."""
+"""Times processed together by the kernel (cutter-major within a block of times)."""
+MAX_BLOCK_ARC = 0.25
+"""rad; a cutter's zone and sector are resolved once per block when the block's rotation is
+shorter than this and provably crosses no zone boundary or sector edge (else per step)."""
+
+
+@njit(cache=True, inline="always")
+def _zone_at(y, z_bot, z_top):  # pragma: no cover - compiled
+    """First zone containing y; -1 if none."""
+    for q in range(z_bot.shape[0]):
+        if y >= z_bot[q] and y < z_top[q]:
+            return q
+    return -1
+
+
+@njit(cache=True)
+def _nearest_zone(y, z_bot, z_top):  # pragma: no cover - compiled
+    best = np.inf
+    zi = 0
+    for q in range(z_bot.shape[0]):
+        d = max(z_bot[q] - y, y - z_top[q])
+        if d < best:
+            best = d
+            zi = q
+    return zi
+
+
+@njit(cache=True, inline="always")
+def _sector_at(c, s, psi_c, psi_s):  # pragma: no cover - compiled
+    """Index of the split of nearest azimuth (first on ties)."""
+    best = -2.0
+    iq = 0
+    for q in range(psi_c.shape[0]):
+        d = c * psi_c[q] + s * psi_s[q]
+        if d > best:
+            best = d
+            iq = q
+    return iq
 
 
 @njit(cache=True)
 def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_tab, fr_tab,
-                   z_bot, z_top, psi_c, psi_s, a_l, nodes, first_node, h, fluctuate,
-                   center, splits, res):  # pragma: no cover - compiled
+                   z_bot, z_top, bounds, psi_c, psi_s, sector_arc, a_l, nodes, first_node, h,
+                   fluctuate, center, splits, res):  # pragma: no cover - compiled
+    """Loads at times t; see the module docstring. ``nodes`` is (n_cutters, n_nodes)."""
     nt = t.shape[0]
     nc = radius.shape[0]
-    nz = z_bot.shape[0]
     ns = psi_c.shape[0]
     last = nodes.shape[1] - 1
     nb = TIME_BLOCK
@@ -133,16 +169,23 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
     st = np.empty(nb)
     jj = np.zeros(nb, dtype=np.int64)
     ww = np.zeros(nb)
-    acc = np.empty((nb, 6))          # F_L T_L M_X M_Y F_X F_Y
-    sacc = np.empty((nb, ns, 3))     # global x y z load on each split
+    acc = np.empty((6, nb))          # F_L T_L M_X M_Y F_X F_Y
+    sacc = np.empty((ns, 3, nb))     # global x y z load on each split
     for i0 in range(0, nt, nb):
         m = min(nb, nt - i0)
+        i_lo = 0
+        i_hi = 0
         for i in range(m):
-            ang = omega * t[i0 + i]
+            ti = t[i0 + i]
+            if ti < t[i0 + i_lo]:
+                i_lo = i
+            if ti > t[i0 + i_hi]:
+                i_hi = i
+            ang = omega * ti
             ct[i] = math.cos(ang)
             st[i] = math.sin(ang)
             if fluctuate:
-                u = t[i0 + i] / h
+                u = ti / h
                 if u < 0.0:
                     u = 0.0
                 j = int(math.floor(u))
@@ -154,10 +197,11 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
                 jj[i] = j
                 ww[i] = w
             for a in range(6):
-                acc[i, a] = 0.0
+                acc[a, i] = 0.0
             for q in range(ns):
                 for a in range(3):
-                    sacc[i, q, a] = 0.0
+                    sacc[q, a, i] = 0.0
+        arc = omega * (t[i0 + i_hi] - t[i0 + i_lo])
         for k in range(nc):
             r = radius[k]
             ck = c0[k]
@@ -165,24 +209,48 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
             cb = cos_tilt[k]
             sb = sin_tilt[k]
             split_cutter = on_split[k] and ns > 0
+            # Resolve zone and sector once for the block when provably constant over it.
+            zone_fixed = False
+            sec_fixed = False
+            zi = 0
+            iq = 0
+            if arc < MAX_BLOCK_ARC:
+                c_lo = ck * ct[i_lo] - sk * st[i_lo]
+                s_lo = sk * ct[i_lo] + ck * st[i_lo]
+                c_hi = ck * ct[i_hi] - sk * st[i_hi]
+                s_hi = sk * ct[i_hi] + ck * st[i_hi]
+                y_min = min(r * s_lo, r * s_hi)
+                y_max = max(r * s_lo, r * s_hi)
+                if c_lo >= 0.0 and c_hi <= 0.0 and s_lo > 0.0:   # sweeps over the top
+                    y_max = r
+                if c_lo <= 0.0 and c_hi >= 0.0 and s_lo < 0.0:   # sweeps under the bottom
+                    y_min = -r
+                crossed = False
+                for q in range(bounds.shape[0]):
+                    if y_min < bounds[q] <= y_max:
+                        crossed = True
+                        break
+                if not crossed:
+                    zi = _zone_at(y_min, z_bot, z_top)
+                    zone_fixed = zi >= 0
+                if split_cutter:
+                    iq = _sector_at(c_lo, s_lo, psi_c, psi_s)
+                    sec_fixed = (iq == _sector_at(c_hi, s_hi, psi_c, psi_s)
+                                 and arc < sector_arc)
+            fn0 = fn_tab[k, zi]
+            fr0 = fr_tab[k, zi]
             for i in range(m):
                 c = ck * ct[i] - sk * st[i]
                 s = sk * ct[i] + ck * st[i]
-                y = r * s
-                zi = -1
-                for q in range(nz):
-                    if y >= z_bot[q] and y < z_top[q]:
-                        zi = q
-                        break
-                if zi < 0:  # only at the very edge of a covered face: take the nearest zone
-                    best = np.inf
-                    for q in range(nz):
-                        d = max(z_bot[q] - y, y - z_top[q])
-                        if d < best:
-                            best = d
-                            zi = q
-                fn = fn_tab[k, zi]
-                fr = fr_tab[k, zi]
+                if zone_fixed:
+                    fn = fn0
+                    fr = fr0
+                else:
+                    z = _zone_at(r * s, z_bot, z_top)
+                    if z < 0:  # only at the very edge of a covered face
+                        z = _nearest_zone(r * s, z_bot, z_top)
+                    fn = fn_tab[k, z]
+                    fr = fr_tab[k, z]
                 if fluctuate:
                     j = jj[i]
                     g = (1.0 - ww[i]) * nodes[k, j] + ww[i] * nodes[k, j + 1]
@@ -193,37 +261,31 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
                 fx = frad * c - fr * s  # resultant part = -(load x)
                 fy = frad * s + fr * c  # resultant part = -(load y)
                 # resultants (cutters on rock) = minus the load on the machine
-                acc[i, 0] += fa
-                acc[i, 1] += fr * r
-                acc[i, 2] += fa * r * s
-                acc[i, 3] -= fa * r * c
-                acc[i, 4] += fx
-                acc[i, 5] += fy
+                acc[0, i] += fa
+                acc[1, i] += fr * r
+                acc[2, i] += fa * r * s
+                acc[3, i] -= fa * r * c
+                acc[4, i] += fx
+                acc[5, i] += fy
                 if split_cutter:
-                    best = -2.0
-                    iq = 0
-                    for q in range(ns):
-                        d = c * psi_c[q] + s * psi_s[q]
-                        if d > best:
-                            best = d
-                            iq = q
-                    sacc[i, iq, 0] -= fx
-                    sacc[i, iq, 1] -= fy
-                    sacc[i, iq, 2] -= fa
+                    q = iq if sec_fixed else _sector_at(c, s, psi_c, psi_s)
+                    sacc[q, 0, i] -= fx
+                    sacc[q, 1, i] -= fy
+                    sacc[q, 2, i] -= fa
         for i in range(m):
             ii = i0 + i
             for a in range(6):
-                res[ii, a] = acc[i, a]
-            cx = -acc[i, 4]
-            cy = -acc[i, 5]
-            cz = -acc[i, 0]
-            mx = -acc[i, 2]
-            my = -acc[i, 3]
-            mz = -acc[i, 1]
+                res[ii, a] = acc[a, i]
+            cx = -acc[4, i]
+            cy = -acc[5, i]
+            cz = -acc[0, i]
+            mx = -acc[2, i]
+            my = -acc[3, i]
+            mz = -acc[1, i]
             for q in range(ns):
-                sx = sacc[i, q, 0]
-                sy = sacc[i, q, 1]
-                sz = sacc[i, q, 2]
+                sx = sacc[q, 0, i]
+                sy = sacc[q, 1, i]
+                sz = sacc[q, 2, i]
                 tau = -psi_s[q] * sx + psi_c[q] * sy
                 splits[ii, q, 0] = tau
                 splits[ii, q, 1] = psi_c[q] * sx + psi_s[q] * sy
@@ -241,6 +303,17 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
             center[ii, 3] = mx
             center[ii, 4] = my
             center[ii, 5] = mz
+
+
+def _sector_arc(psi: np.ndarray) -> float:
+    """Largest rotation over which a cutter starting and ending in one split's sector cannot have
+    left it: 2*pi minus the widest sector (inf with a single distinct azimuth)."""
+    u = np.unique(np.round(np.mod(psi, 2.0 * np.pi), 12))
+    if u.size <= 1:
+        return math.inf
+    gaps = np.diff(np.concatenate([u, [u[0] + 2.0 * np.pi]]))
+    widths = 0.5 * (gaps + np.roll(gaps, 1))
+    return float(2.0 * np.pi - widths.max()) * (1.0 - 1e-9)
 
 
 class CutterLoads:
@@ -288,6 +361,9 @@ class CutterLoads:
         self._on_split = np.ascontiguousarray(lay.radius >= ch.split_radius)
         self._psi_c = np.cos(self.split_azimuths)
         self._psi_s = np.sin(self.split_azimuths)
+        self._sector_arc = _sector_arc(self.split_azimuths)
+        b = np.concatenate([self.zones.bottom, self.zones.top])
+        self._bounds = np.unique(b[np.isfinite(b)])
 
     @property
     def n_splits(self) -> int:
@@ -318,9 +394,9 @@ class CutterLoads:
         if nt:
             _cutter_kernel(t, self.omega, self.layout.radius, self._c0, self._s0,
                            self._cos_tilt, self._sin_tilt, self._on_split, self.normal_table,
-                           self.rolling_table, self.zones.bottom, self.zones.top, self._psi_c,
-                           self._psi_s, self.split_radius, np.ascontiguousarray(nodes.T), first,
-                           h, fluctuate,
+                           self.rolling_table, self.zones.bottom, self.zones.top, self._bounds,
+                           self._psi_c, self._psi_s, self._sector_arc, self.split_radius,
+                           np.ascontiguousarray(nodes.T), first, h, fluctuate,
                            center, splits, res)
         return BodyLoads(t, center, splits, res)
 
