@@ -35,8 +35,8 @@ Default layout (:func:`default_layout`)
   small residual offsets of the rounds cancel round the turn: the unbalanced radial force and the
   overturning moment of a homogeneous face are small (tested).
 
-For the default 8.53 m machine this gives 8 center + 35 face + 8 gauge = 51 cutters (Robbins'
-8.03 m Dahuofang TBM carried 8 + 43 = 51).
+For the default 8.53 m machine this gives 8 center + 36 face + 8 gauge = 52 cutters, face spacing
+84 mm, last gauge cutter at 4.245 m (Robbins' 8.03 m Dahuofang TBM carried 8 + 43 = 51).
 """
 
 from __future__ import annotations

@@ -105,10 +105,7 @@ def _ou_block(xi, x_prev, a, s, sigma, start):  # pragma: no cover - compiled
     for k in range(m):
         x = x_prev[k]
         for i in range(n):
-            if start and i == 0:
-                x = sigma * xi[0, k]
-            else:
-                x = a * x + s * xi[i, k]
+            x = sigma * xi[0, k] if start and i == 0 else a * x + s * xi[i, k]
             out[i, k] = x
     return out
 
@@ -123,7 +120,7 @@ def _interp_nodes(t, nodes, first_node, h):  # pragma: no cover - compiled
         u = t[i] / h
         if u < 0.0:
             u = 0.0
-        j = int(math.floor(u))
+        j = int(u)  # u >= 0: truncation is floor
         w = u - j
         j -= first_node
         if j >= last:
@@ -180,22 +177,25 @@ class Fluctuation:
         self._blocks.append(np.exp(x - 0.5 * self.sigma**2))
         self._next_block += 1
 
+    def _drop_below(self, block: int) -> None:
+        while self._first_block < block and self._blocks:
+            del self._blocks[0]
+            self._first_block += 1
+
     def window(self, t_min: float, t_max: float) -> tuple[int, np.ndarray]:
         """``(first_node, nodes)``: factor values at grid nodes ``first_node ...`` covering the
         interval (at least two nodes; node n is at time ``n*spacing``)."""
         if self.constant:
             return 0, np.ones((2, self.n_cutters))
-        n_lo = int(math.floor(max(t_min, 0.0) / self.spacing))
-        n_hi = int(math.floor(max(t_max, 0.0) / self.spacing)) + 1
+        n_lo = math.floor(max(t_min, 0.0) / self.spacing)
+        n_hi = math.floor(max(t_max, 0.0) / self.spacing) + 1
         b_lo, b_hi = n_lo // self._block, n_hi // self._block
         if b_lo < self._first_block:
             self._reset()
         while self._next_block <= b_hi:
             self._generate()
-        drop = b_lo - self._first_block
-        if drop > 0:
-            del self._blocks[:drop]
-            self._first_block = b_lo
+            self._drop_below(b_lo)  # keeps memory bounded when jumping far ahead
+        self._drop_below(b_lo)
         keep = self._blocks[: b_hi - self._first_block + 1]
         nodes = keep[0] if len(keep) == 1 else np.concatenate(keep)
         return self._first_block * self._block, nodes

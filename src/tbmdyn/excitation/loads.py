@@ -45,7 +45,10 @@ along ``tau mu z`` (N); ``resultants`` (nt, 6) as ``F_L T_L M_X M_Y F_X F_Y``.
 
 Speed: the per-time, per-cutter loop is a numba kernel; the CSM forces of every (cutter, zone)
 pair are computed once, so a time step only looks up zones and sectors and multiplies by the
-fluctuation factor (about 3e7 cutter-steps/s on one core).
+fluctuation factor. Times are processed in blocks of :data:`TIME_BLOCK`; per block and cutter,
+the zone and sector are resolved once when the block's rotation provably crosses no zone
+boundary (elevation range of the swept arc) and no sector edge, else per step. About 1e8
+cutter-steps/s on one core: 6e5 steps x 52 cutters in ~0.3 s (``benchmarks/bench_loads.py``).
 """
 
 from __future__ import annotations
@@ -75,19 +78,29 @@ MEAN_SAMPLES_PER_REV = 7200
 
 @dataclass(frozen=True, eq=False)
 class BodyLoads:
-    """Generalized loads at times ``t`` (see the module docstring for frames and signs)."""
+    """Generalized loads at times ``t`` (see the module docstring for frames and signs).
+
+    A time series has ``center`` (nt, 6), ``splits`` (nt, n_splits, 3), ``resultants`` (nt, 6).
+    A single instant (``mean_loads()``) has the same arrays without the time axis: ``center``
+    (6,), ``splits`` (n_splits, 3), ``resultants`` (6,), and ``t`` a 0-d array.
+    """
 
     t: np.ndarray
-    center: np.ndarray      # (nt, 6): x y z rx ry rz, N and N*m, moments about the origin
-    splits: np.ndarray      # (nt, n_splits, 3): tau mu z of each split, N
-    resultants: np.ndarray  # (nt, 6): F_L T_L M_X M_Y F_X F_Y (forces of the cutters on the rock)
+    center: np.ndarray      # x y z rx ry rz, N and N*m, moments about the origin
+    splits: np.ndarray      # tau mu z of each split, N
+    resultants: np.ndarray  # F_L T_L M_X M_Y F_X F_Y (forces of the cutters on the rock)
+
+    @property
+    def instant(self) -> bool:
+        """True for a single instant (arrays without the time axis)."""
+        return self.center.ndim == 1
 
     @property
     def n_splits(self) -> int:
-        return int(self.splits.shape[1])
+        return int(self.splits.shape[-2])
 
     def __len__(self) -> int:
-        return int(self.t.shape[0])
+        return 1 if self.instant else int(self.center.shape[0])
 
     def dof_labels(self) -> list[str]:
         """Labels of the loaded DOFs (MODEL.md §2): ``split{i}.{tau,mu,z}``, ``center.*``."""
@@ -95,23 +108,23 @@ class BodyLoads:
             f"center.{d}" for d in CENTER_DOFS]
 
     def by_label(self) -> dict[str, np.ndarray]:
-        """``{dof label: (nt,) load}`` for every loaded DOF."""
-        out = {f"center.{d}": self.center[:, j] for j, d in enumerate(CENTER_DOFS)}
+        """``{dof label: load}`` for every loaded DOF ((nt,) arrays, or 0-d for an instant)."""
+        out = {f"center.{d}": self.center[..., j] for j, d in enumerate(CENTER_DOFS)}
         for i in range(self.n_splits):
             for j, d in enumerate(SPLIT_DOFS):
-                out[f"split{i + 1}.{d}"] = self.splits[:, i, j]
+                out[f"split{i + 1}.{d}"] = self.splits[..., i, j]
         return out
 
     def generalized(self, labels: Sequence[str]) -> np.ndarray:
-        """The (nt, len(labels)) generalized force in the order of ``labels`` (zero for DOFs
-        that carry no cutter load, e.g. ``ring.z``)."""
+        """The generalized force in the order of ``labels``, (nt, n) or (n,) for an instant;
+        zero for DOFs that carry no cutter load (e.g. ``ring.z``)."""
         cols = self.by_label()
         out = np.zeros((len(self), len(labels)))
         for j, label in enumerate(labels):
             col = cols.get(label)
             if col is not None:
                 out[:, j] = col
-        return out
+        return out[0] if self.instant else out
 
 
 TIME_BLOCK = 128
@@ -188,7 +201,7 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
                 u = ti / h
                 if u < 0.0:
                     u = 0.0
-                j = int(math.floor(u))
+                j = int(u)  # u >= 0: truncation is floor
                 w = u - j
                 j -= first_node
                 if j >= last:
@@ -409,13 +422,13 @@ class CutterLoads:
         return self._run(t, fluctuate=False)
 
     def mean_loads(self) -> BodyLoads:
-        """The mean load over one revolution, fluctuation = 1: a single row, ``t = [0]``."""
+        """The mean load over one revolution with fluctuation = 1 (the static load): a single
+        instant, ``center`` (6,), ``splits`` (n_splits, 3), ``resultants`` (6,)."""
         n = MEAN_SAMPLES_PER_REV
         t = (np.arange(n) + 0.5) * self.revolution_period / n
         one = self._run(t, fluctuate=False)
-        return BodyLoads(np.zeros(1), one.center.mean(axis=0, keepdims=True),
-                         one.splits.mean(axis=0, keepdims=True),
-                         one.resultants.mean(axis=0, keepdims=True))
+        return BodyLoads(np.array(0.0), one.center.mean(axis=0), one.splits.mean(axis=0),
+                         one.resultants.mean(axis=0))
 
 
 # --- measured series -------------------------------------------------------------------------
@@ -513,8 +526,8 @@ class SeriesLoads:
         return cls.from_csv(machine.loads.series_file, machine.cutterhead.split_count)
 
     def _make(self, t: np.ndarray, res: np.ndarray) -> BodyLoads:
-        center = -res[:, list(_CENTER_FROM_RESULTANT)]
-        return BodyLoads(t, center, np.zeros((t.size, self.n_splits, 3)), res)
+        center = -res[..., list(_CENTER_FROM_RESULTANT)]
+        return BodyLoads(t, center, np.zeros((*res.shape[:-1], self.n_splits, 3)), res)
 
     def body_loads(self, t: np.ndarray) -> BodyLoads:
         t = np.ascontiguousarray(t, dtype=float).reshape(-1)
@@ -524,12 +537,13 @@ class SeriesLoads:
         return self._make(t, res)
 
     def mean_loads(self) -> BodyLoads:
-        """The time average over the record (trapezoidal; a one-row record is its row)."""
+        """The time average over the record (trapezoidal; a one-row record is its row), as a
+        single instant like :meth:`CutterLoads.mean_loads`."""
         if self.t.size == 1:
-            mean = self.values[:1].copy()
+            mean = self.values[0].copy()
         else:
-            mean = (np.trapezoid(self.values, self.t, axis=0) / (self.t[-1] - self.t[0]))[None, :]
-        return self._make(np.zeros(1), mean)
+            mean = np.trapezoid(self.values, self.t, axis=0) / (self.t[-1] - self.t[0])
+        return self._make(np.array(0.0), mean)
 
 
 def make_loads(machine: Machine, layout: CutterLayout | None = None) -> CutterLoads | SeriesLoads:
