@@ -300,6 +300,136 @@ class _Progress:
             self._bar.stop()
 
 
+# --- parameter studies: sweep, study, optimize (tbmdyn.analysis.sweep / studies / optimize) ---
+
+JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="local worker processes (default: all "
+                                             "cores; 1: in this process)")]
+WorkersOpt = Annotated[int | None, typer.Option("--workers", help="start a local Dask cluster of N workers")]
+SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="use the Dask cluster at this address "
+                                                  "(or scheduler JSON file)")]
+TransientOpt = Annotated[float | None, typer.Option("--transient", help="machine time skipped before the "
+                                                    "steady window, s (default 1)")]
+DurationOpt = Annotated[float | None, typer.Option("--duration", help="machine time per case, s")]
+DtOpt = Annotated[float | None, typer.Option("--dt", help="time step, s")]
+SeedOpt = Annotated[int | None, typer.Option("--seed", help="base seed of the load fluctuation")]
+
+
+@app.command()
+@guarded
+def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a NetCDF file (.nc)")],
+          vary: Annotated[list[str] | None, typer.Option("--vary", help="PATH=V1,V2,... or PATH=START:STOP:N; "
+                                                         "repeatable (Cartesian grid)")] = None,
+          cases: Annotated[Path | None, typer.Option("--cases", help="CSV of cases: one column per "
+                                                     "parameter path")] = None,
+          metric: Annotated[list[str] | None, typer.Option("--metric", help="rms:LABEL, p2p:LABEL, max:LABEL, "
+                                                           "radial-rms:BODY, freq:K, summary:KEY:COLUMN; "
+                                                           "repeatable")] = None,
+          transient: TransientOpt = None, duration: DurationOpt = None, dt: DtOpt = None, seed: SeedOpt = None,
+          seed_mode: Annotated[str, typer.Option("--seed-mode", help="case: a seed per case from the base "
+                                                 "seed and its parameters; common: the base seed")] = "case",
+          jobs: JobsOpt = None, workers: WorkersOpt = None, scheduler: SchedulerOpt = None,
+          overwrite: Annotated[bool, typer.Option(help="discard an existing store")] = False,
+          config: ConfigOpt = None, set_: SetOpt = None) -> None:
+    """Sweep parameters over a grid or a list of cases; rerun the same command to resume."""
+    from tbmdyn.analysis import sweep as sw
+
+    machine = _machine(config, set_)
+    metrics = sw.parse_metrics(metric)
+    case_list = sw.build_cases(machine, vary or [], cases)
+    result = sw.run_sweep(machine, case_list, metrics, output, transient=transient, duration=duration, dt=dt,
+                          seed=seed, seed_mode=seed_mode, jobs=jobs, workers=workers, scheduler=scheduler,
+                          overwrite=overwrite)
+    _print_sweep(result)
+
+
+def _print_sweep(result, max_rows: int = 40) -> None:
+    from rich.table import Table
+
+    frame = result.frame()
+    console = _console()
+    table = Table(title=f"{result.store}: {len(frame)} cases (SI units: m, rad, Hz)")
+    cols = [c for c in frame.columns if c not in ("error", "seed")]
+    for col in ["case", *cols]:
+        table.add_column(str(col), justify="right", overflow="fold")
+    for case, row in frame.head(max_rows).iterrows():
+        table.add_row(str(case), *[f"{row[c]:.5g}" if isinstance(row[c], float) else str(row[c]) for c in cols])
+    console.print(table)
+    if len(frame) > max_rows:
+        console.print(f"... {len(frame) - max_rows} more cases in the store")
+    counts = frame["status"].value_counts()
+    console.print(f"{counts.get('done', 0)} done, {counts.get('failed', 0)} failed, {counts.get('pending', 0)} "
+                  f"pending; computed {result.computed}, kept {result.skipped} from the store, in "
+                  f"{result.elapsed_s:.1f} s on {result.executor}")
+    failed = frame[frame["status"] == "failed"]
+    if len(failed):
+        sys.stderr.write(f"tbmdyn: warning: {len(failed)} case(s) failed, e.g. case {failed.index[0]}: "
+                         f"{failed['error'].iloc[0]}\n")
+
+
+@app.command()
+@guarded
+def study(name: Annotated[str, typer.Argument(help="mass-ratio, speed, layout, motor-shaft or all")],
+          output: Annotated[Path, typer.Option("--output", "-o", help="directory for data, figures, "
+                                               "findings")],
+          duration: DurationOpt = None, transient: TransientOpt = None, dt: DtOpt = None, seed: SeedOpt = None,
+          replicates: Annotated[int, typer.Option(help="load seeds per case (their spread is the error "
+                                                  "bar)")] = 3,
+          quick: Annotated[bool, typer.Option(help="fewer parameter values")] = False,
+          jobs: JobsOpt = None, workers: WorkersOpt = None, scheduler: SchedulerOpt = None,
+          overwrite: Annotated[bool, typer.Option(help="discard existing study stores")] = False,
+          config: ConfigOpt = None, set_: SetOpt = None) -> None:
+    """The paper's parameter studies (MODEL.md §11), each beside the paper's finding."""
+    from rich.table import Table
+
+    from tbmdyn.analysis.studies import run_studies
+
+    machine = _machine(config, set_)
+    results = run_studies(name, machine, output, duration=duration, transient=transient, dt=dt, seed=seed,
+                          replicates=replicates, quick=quick, progress=True, jobs=jobs, workers=workers,
+                          scheduler=scheduler, overwrite=overwrite)
+    console = _console()
+    for res in results:
+        table = Table(title=f"{res.title} (paper {res.figure_ref}): {res.settings['description']}")
+        for col in ("quantity", "ours", "paper"):
+            table.add_column(col, overflow="fold")
+        for row in res.findings.itertuples(index=False):
+            table.add_row(row.quantity, row.ours, row.paper)
+        console.print(table)
+        console.print("wrote " + ", ".join(str(p) for p in res.files.values()))
+
+
+@app.command()
+@guarded
+def optimize(parameter: Annotated[str, typer.Option("--parameter", help="machine path, or mass-fraction (the "
+                                                    "center block's share of a 64 000 kg cutterhead)")],
+             bounds: Annotated[str, typer.Option("--bounds", help="LO:HI")],
+             metric: Annotated[str, typer.Option("--metric", help="what to minimize (sweep --metric grammar)")],
+             maximize: Annotated[bool, typer.Option(help="maximize instead")] = False,
+             xatol: Annotated[float | None, typer.Option(help="tolerance on the parameter (default 1e-3 of "
+                                                         "the interval)")] = None,
+             maxiter: Annotated[int, typer.Option(help="most evaluations per fit")] = 40,
+             repeats: Annotated[int, typer.Option(help="re-evaluate the optimum with this many other "
+                                                  "seeds")] = 5,
+             refits: Annotated[int, typer.Option(help="repeat the whole fit with this many other "
+                                                 "seeds")] = 3,
+             transient: TransientOpt = None, duration: DurationOpt = None, dt: DtOpt = None, seed: SeedOpt = None,
+             jobs: JobsOpt = None, as_json: JsonOpt = False, config: ConfigOpt = None,
+             set_: SetOpt = None) -> None:
+    """Design optimum of one parameter (bounded Brent search) with its spread over load seeds."""
+    from tbmdyn.analysis.optimize import optimize as run_optimize
+
+    machine = _machine(config, set_)
+    result = run_optimize(machine, parameter, bounds, metric, maximize=maximize, xatol=xatol, maxiter=maxiter,
+                          repeats=repeats, refits=refits, transient=transient, duration=duration, dt=dt,
+                          seed=seed, jobs=jobs)
+    if as_json:
+        sys.stdout.write(json.dumps(result.to_dict(), indent=1) + "\n")
+        return
+    console = _console()
+    for line in result.lines():
+        console.print(line)
+
+
 def main() -> None:
     """Entry point of the ``tbmdyn`` script."""
     app()

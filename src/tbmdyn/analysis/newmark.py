@@ -54,7 +54,7 @@ _MAX_MESHES = 62  # contact states are packed into an int64 bitmask
 _DENSE_C_FRACTION = 0.10  # off-diagonal fill of C above which a dense product beats CSR
 
 
-class NonFiniteResponse(FloatingPointError):
+class NonFiniteResponse(FloatingPointError):  # noqa: N818 - name fixed by the interface
     """The response became NaN or infinite.
 
     Attributes: ``dof_index`` (the lowest DOF index whose displacement, velocity or acceleration
@@ -80,7 +80,7 @@ def _as_float_array(value: object, name: str, shape: tuple[int, ...] | None = No
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MeshVariation:
     """The time-varying part of the gear-mesh stiffness: ``m`` rank-one terms ``k_j(t) g_j g_j^T``.
 
@@ -152,9 +152,13 @@ class MeshVariation:
         if not 0.0 < ratio_low_high <= 1.0:
             raise ValueError(f"ratio_low_high: must lie in (0, 1], got {ratio_low_high}")
         k_high = k_mean / (duty + (1.0 - duty) * ratio_low_high)
+        if phase is None:
+            phase = np.zeros(m)
+        else:  # wrap into [0, 1) (np.mod can round up to exactly 1.0)
+            phase = np.mod(np.asarray(phase, dtype=np.float64), 1.0)
+            phase = np.where(phase >= 1.0, 0.0, phase)
         return cls(vectors=g, k_mean=k_mean, k_high=k_high, k_low=ratio_low_high * k_high,
-                   frequency_hz=frequency_hz, duty=duty,
-                   phase=np.zeros(m) if phase is None else phase,
+                   frequency_hz=frequency_hz, duty=duty, phase=phase,
                    preload=np.zeros(m) if preload is None else preload, te_amplitude=te_amplitude)
 
     @property
@@ -304,7 +308,8 @@ def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, g
     Row ``k`` of ``F``/``slots``/``te_coef`` belongs to global step ``step0 + k``. M is applied
     as ``diag(m_diag)`` plus (if ``m_off``) the CSR off-diagonal part; C as ``diag(c_diag)`` plus
     the dense ``c_dense`` (when it has rows) or the CSR off-diagonal part. Returns -1 when done,
-    else the chunk row of the first step whose state is not finite (left in x, v, a).
+    else the chunk row of the first step whose new state is not finite (x, v, a then hold the
+    last finite state, that of the step before).
     """
     n = x.shape[0]
     nm = gvec.shape[0]
@@ -354,16 +359,19 @@ def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, g
             xn[i] = 0.0
         _axpy_matvec(kinv_t[s], fh, xn)
         good = True
-        for i in range(n):
+        for i in range(n):  # w, u are free now: they take the new a, v
             xi = xn[i]
             an = c0 * (xi - x[i]) - c2 * v[i] - c3 * a[i]
             vi = v[i] + dt * (g1 * a[i] + gamma * an)
             good &= (abs(xi) < np.inf) & (abs(vi) < np.inf) & (abs(an) < np.inf)
-            x[i] = xi
-            v[i] = vi
-            a[i] = an
+            w[i] = an
+            u[i] = vi
         if not good:
             return k
+        for i in range(n):
+            x[i] = xn[i]
+            v[i] = u[i]
+            a[i] = w[i]
         step = step0 + k
         if step % out_every == 0:
             r = step // out_every
@@ -425,6 +433,8 @@ def _check_float(value: object, name: str) -> float:
 
 def _check_force_rows(rows: np.ndarray, i_start: int, n: int, t0: float, dt: float) -> np.ndarray:
     rows = np.ascontiguousarray(rows, dtype=np.float64)
+    if not rows.flags.writeable:  # one numba specialization for all calls
+        rows = rows.copy()
     if rows.ndim != 2 or rows.shape[1] != n:
         raise ValueError(f"force: rows {i_start}..: expected shape (rows, {n}), got {rows.shape}")
     if not np.all(np.isfinite(rows)):
@@ -432,6 +442,21 @@ def _check_force_rows(rows: np.ndarray, i_start: int, n: int, t0: float, dt: flo
         raise ValueError(f"force: not finite at step {i_start + r} (t = {t0 + (i_start + r) * dt:.6g}"
                          f" s), DOF {c}")
     return rows
+
+
+def _first_bad_dof(stages: list[list[np.ndarray]]) -> int:
+    """Lowest DOF index that is infinite (else NaN) in the first stage with a non-finite value."""
+    for stage in stages:
+        inf = np.zeros(stage[0].shape, bool)
+        nan = np.zeros(stage[0].shape, bool)
+        for arr in stage:
+            inf |= np.isinf(arr)
+            nan |= np.isnan(arr)
+        if inf.any():
+            return int(np.flatnonzero(inf)[0])
+        if nan.any():
+            return int(np.flatnonzero(nan)[0])
+    return 0
 
 
 class _StateCache:
@@ -592,7 +617,7 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         cache.add(0)
     use_te = mesh is not None and mesh.te_amplitude != 0.0
     m_count = 0 if mesh is None else mesh.n_meshes
-    gvec = np.zeros((0, n)) if mesh is None else np.ascontiguousarray(mesh.vectors)
+    gvec = np.zeros((0, n)) if mesh is None else np.array(mesh.vectors)
     no_te = np.zeros((0, max(m_count, 1)))
 
     n_out = n_steps // output_every + 1
@@ -616,20 +641,37 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                 return slots, te
             cache.add(code)
 
-    def fail(step: int, xs: np.ndarray, vs: np.ndarray, as_: np.ndarray) -> NonFiniteResponse:
-        bad = ~(np.isfinite(xs) & np.isfinite(vs) & np.isfinite(as_))
-        dof = int(np.flatnonzero(bad)[0]) if bad.any() else 0
+    def fail(step: int, stages: list[list[np.ndarray]]) -> NonFiniteResponse:
+        """The exception for a non-finite state at ``step``; x, v, a hold step ``step - 1``."""
+        dof = _first_bad_dof(stages)
         t_bad = t0 + step * dt
         rows = (step - 1) // output_every + 1
         partial = NewmarkResult(
             time=t0 + np.arange(rows) * output_every * dt, displacement=out_x[:rows],
             velocity=out_v[:rows], acceleration=out_a[:rows] if store_acceleration else None,
-            x_final=xs, v_final=vs, a_final=as_, t_final=t_bad, steps=step,
-            factorizations=cache.count, step_indices=np.arange(rows) * output_every)
+            x_final=x.copy(), v_final=v.copy(), a_final=a.copy(), t_final=t0 + (step - 1) * dt,
+            steps=max(step - 1, 0), factorizations=cache.count,
+            step_indices=np.arange(rows) * output_every)
         return NonFiniteResponse(
             f"the response became non-finite at DOF {dof} at t = {t_bad:.9g} s (step {step}); "
             "the system or the time step is unstable, or the loads are too large",
             dof_index=dof, time=t_bad, step=step, partial=partial)
+
+    def replay(k: int) -> list[list[np.ndarray]]:
+        """Recompute chunk row ``k`` stage by stage (sparse products: no 0 * inf smearing)."""
+        from scipy import sparse
+
+        with np.errstate(all="ignore"):
+            w = c0 * x + c2 * v + c3 * a
+            u = c1 * x + c4 * v + c5 * a
+            s = int(slots[k])
+            fh = F[k] + cache.fstate[s] + sparse.csr_matrix(Md) @ w + sparse.csr_matrix(Cd) @ u
+            if use_te:
+                fh = fh + sparse.csr_matrix(gvec.T) @ te[k]
+            xn = cache.kinv_t[s].T @ fh
+            an = c0 * (xn - x) - c2 * v - c3 * a
+            vn = v + dt * ((1.0 - gamma) * a + gamma * an)
+        return [[w, u], [fh], [xn, vn, an]]
 
     # step 0: initial acceleration from the equation of motion
     first_stop = min(chunk_steps, n_steps + 1)
@@ -653,7 +695,7 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     if store_acceleration:
         out_a[0] = a
     if not (np.all(np.isfinite(a))):
-        raise fail(0, x, v, a)
+        raise fail(0, [[a]])
 
     i_start, i_stop = 0, first_stop
     while True:
@@ -663,7 +705,7 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                                 c0, c1, c2, c3, c4, c5, dt, gamma, output_every,
                                 out_x, out_v, out_a, store_acceleration, wk)
         if status >= 0:
-            raise fail(i_start + int(status), x.copy(), v.copy(), a.copy())
+            raise fail(i_start + int(status), replay(int(status)))
         if on_chunk is not None and i_stop > 1:
             on_chunk(i_stop - 1, n_steps)
         if i_stop > n_steps:

@@ -175,8 +175,13 @@ class ResponseResult:
         """Write the dataset (h5netcdf) atomically."""
         from tbmdyn.output.files import atomic_path
 
+        ds = self.to_xarray()
+        rows = max(1, min(len(self.time), 4096))
+        # explicit chunks: h5netcdf's default chunking of long (time, dof) arrays is ~5x slower
+        encoding = {name: {"chunksizes": (rows, var.shape[1])} for name, var in ds.data_vars.items()
+                    if var.ndim == 2}
         with atomic_path(path) as tmp:
-            self.to_xarray().to_netcdf(tmp, engine="h5netcdf")
+            ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
 
 
 def _stats(x: np.ndarray, labels: list[str]) -> pd.DataFrame:

@@ -37,6 +37,9 @@ def atomic_path(path: str | Path, key: str = "--output") -> Iterator[Path]:
         raise InputError(f"cannot write here ({exc.strerror})", source=str(target), key=key) from None
     os.close(fd)
     tmp_path = Path(tmp)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
     try:
         yield tmp_path
         os.replace(tmp_path, target)

@@ -12,7 +12,9 @@ forces in kN, moments in kN*m.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import itertools
 import math
 import re
 from collections.abc import Callable, Sequence
@@ -26,6 +28,7 @@ from cycler import cycler
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
+from matplotlib.ticker import LogLocator, NullLocator
 
 __all__ = [
     "OKABE_ITO",
@@ -116,6 +119,8 @@ STYLE: dict[str, Any] = {
 """rcParams of every tbmdyn figure (9 pt text: readable when a 12 in wide figure is printed on A4)."""
 
 PNG_DPI = 150
+PSD_DECADES = 14
+"""Spectra panels show at most this many decades below their peak."""
 MAX_PLOT_POINTS = 4000
 """Time series are reduced to at most this many points per trace (min/max per bucket, so peaks
 survive) before plotting; the CSV data keep every sample."""
@@ -138,11 +143,13 @@ def save_figure(fig: Figure, directory: str | Path, stem: str,
     directory = Path(directory)
     out = {}
     with mpl.rc_context(STYLE):
-        for fmt in formats:
+        for i, fmt in enumerate(formats):
             path = directory / f"{stem}.{fmt}"
             fig.savefig(path, format=fmt, dpi=PNG_DPI, facecolor="white",
                         metadata={"Date": None} if fmt == "svg" else None)
             out[fmt] = path
+            if i == 0 and fig.get_layout_engine() is not None:
+                fig.set_layout_engine("none")  # keep the layout just computed: no second solve
     return out
 
 
@@ -184,7 +191,7 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_PLOT_POINTS) ->
     buckets = max_points // 2
     edges = np.linspace(0, n, buckets + 1).astype(int)
     tt, yy = [], []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         if b <= a:
             continue
         seg = y[a:b]
@@ -281,11 +288,11 @@ def plot_schematic(tbm) -> Figure:
     circles = [(radius, "cutterhead (boring diameter)", "-"),
                (machine.cutterhead.split_radius, "split attachment radius a_L", ":"),
                (tbm.derived.ring_pitch_radius, "ring gear pitch circle", "--")]
+    circle_handles = []
     for r, label, ls in circles:
         ax_front.add_patch(Circle((0, 0), r, fill=False, ls=ls, lw=0.9, color="#444444"))
-        ax_front.annotate(f"{label}, r = {r:.2f} m", (0, -r), xytext=(0, 3),
-                          textcoords="offset points", ha="center", va="bottom", fontsize=7,
-                          color="#444444")
+        circle_handles.append(Line2D([], [], ls=ls, lw=0.9, color="#444444",
+                                     label=f"{label}, r = {r:.2f} m"))
     on_axis = []
     shown_groups = {}
     for body in model.bodies:
@@ -308,16 +315,17 @@ def plot_schematic(tbm) -> Figure:
     ax_front.plot([0], [0], "+", ms=12, color="black", mew=1.2)
     if on_axis:
         text = "on the axis: " + ", ".join(on_axis)
-        ax_front.text(0.0, 0.0, "\n".join(_wrap(text, 38)), ha="center", va="center",
-                      fontsize=6.5, bbox={"boxstyle": "round", "fc": "white", "ec": "#999999",
-                                          "alpha": 0.9})
+        ax_front.text(0.02, 0.02, "\n".join(_wrap(text, 44)), ha="left", va="bottom",
+                      fontsize=6.5, transform=ax_front.transAxes,
+                      bbox={"boxstyle": "round", "fc": "white", "ec": "#999999", "alpha": 0.9})
     handles = [Line2D([], [], marker="o", ls="", color=c, mec="black",
-                      label={"pinion": "pinion j (= motor j axis)"}.get(g, g))
+                      label={"pinion": "pinion j = Pj (motor j on its axis)"}.get(g, g))
                for g, c in shown_groups.items()]
-    ax_front.legend(handles=handles, loc="upper right", fontsize=7, bbox_to_anchor=(1.02, 1.02))
+    ax_front.legend(handles=handles + circle_handles, loc="upper left", fontsize=6.5,
+                    ncols=2, bbox_to_anchor=(0.0, 1.0))
     lim = radius * 1.12
     ax_front.set_xlim(-lim, lim)
-    ax_front.set_ylim(-lim, lim)
+    ax_front.set_ylim(-lim, lim * 1.3)
     ax_front.set_aspect("equal")
     ax_front.set_xlabel("X, transverse (m)")
     ax_front.set_ylabel("Y, vertical (m)")
@@ -402,8 +410,6 @@ def plot_energy_heatmap(modes, max_modes: int | None = None) -> Figure:
     im = ax.imshow(data, aspect="auto", cmap=HEATMAP_CMAP, vmin=0.0, vmax=1.0,
                    interpolation="nearest", extent=(0.5, n_modes + 0.5, len(bodies) - 0.5, -0.5))
     ax.set_yticks(range(len(bodies)), bodies, fontsize=7)
-    for tick, body in zip(ax.get_yticklabels(), bodies, strict=True):
-        tick.set_color("black" if _group(body) != "gripper" else "#7a6f00")
     step = 1 if n_modes <= 70 else math.ceil(n_modes / 70)
     ticks = list(range(1, n_modes + 1, step))
     ax.set_xticks(ticks, [str(t) for t in ticks], fontsize=6 if n_modes > 40 else 8,
@@ -464,9 +470,11 @@ def plot_mode_shapes(modes, k: int = 6) -> Figure:
                      loc="left", fontsize=9)
         ax.grid(axis="x", visible=False)
     top = axes[0]
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        top.text((a + b - 1) / 2, 1.28, groups[a], transform=top.get_xaxis_transform(),
-                 ha="center", va="bottom", fontsize=7, color="#333333")
+    for a, b in itertools.pairwise(bounds):
+        narrow = b - a < 4
+        top.text((a + b - 1) / 2, 1.2, groups[a], transform=top.get_xaxis_transform(),
+                 ha="left" if narrow else "center", va="bottom", fontsize=7, color="#333333",
+                 rotation=40 if narrow else 0, rotation_mode="anchor")
     axes[-1].set_xticks(x, dofs, rotation=90, fontsize=5.5)
     axes[-1].set_xlim(-0.7, len(dofs) - 0.3)
     axes[-1].set_xlabel("degree of freedom")
@@ -496,24 +504,24 @@ def plot_campbell(campbell, modes=None, f_max: float | None = None) -> Figure:
     fig = Figure(figsize=(11.0, 6.5), layout="constrained")
     ax = fig.subplots()
     ax.set_yscale("log")
-    # avoidance bands on the speed axis
-    for c in campbell.crossings:
-        ax.axvspan(c.band_rpm[0], c.band_rpm[1], color=OKABE_ITO["vermillion"], alpha=0.06, lw=0)
-    # natural frequencies, near-equal ones labelled once
+    # avoidance bands on the speed axis (overlapping bands merged)
+    for lo, hi in _merge_intervals([c.band_rpm for c in campbell.crossings]):
+        ax.axvspan(lo, hi, color=OKABE_ITO["vermillion"], alpha=0.10, lw=0)
+    # natural frequencies; modes within 3 % share one label
     shown = [(i, f) for i, f in enumerate(freqs) if not rigid[i] and f <= f_max]
     clusters: list[list[tuple[int, float]]] = []
     for i, f in shown:
-        if clusters and abs(f - clusters[-1][-1][1]) <= 0.01 * f:
+        ax.axhline(f, color="#777777", lw=0.7, zorder=1)
+        if clusters and f <= 1.03 * clusters[-1][0][1]:
             clusters[-1].append((i, f))
         else:
             clusters.append([(i, f)])
     for cl in clusters:
-        for _, f in cl:
-            ax.axhline(f, color="#777777", lw=0.7, zorder=1)
-        first, last = cl[0][0] + 1, cl[-1][0] + 1
-        label = f"mode {first}" if first == last else f"modes {first}–{last}"
-        ax.text(speeds[-1], cl[0][1], f" {label}: {cl[0][1]:.2f} Hz", va="center", ha="left",
-                fontsize=7, color="#444444", clip_on=False)
+        (first, f_lo), (last, f_hi) = cl[0], cl[-1]
+        label = (f"mode {first + 1}: {f_lo:.2f} Hz" if first == last
+                 else f"modes {first + 1}–{last + 1}: {f_lo:.2f}–{f_hi:.2f} Hz")
+        ax.text(speeds[-1], f_hi * 1.01, label + " ", va="bottom", ha="right", fontsize=7,
+                color="#444444", zorder=4)
     for j, name in enumerate(lines.columns):
         ax.plot(speeds, lines[name].to_numpy(), color=CYCLE[j % len(CYCLE)], lw=1.8, label=name,
                 zorder=2)
@@ -535,6 +543,16 @@ def plot_campbell(campbell, modes=None, f_max: float | None = None) -> Figure:
     return fig
 
 
+def _merge_intervals(intervals) -> list[tuple[float, float]]:
+    out: list[list[float]] = []
+    for lo, hi in sorted(intervals):
+        if out and lo <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], hi)
+        else:
+            out.append([lo, hi])
+    return [(a, b) for a, b in out]
+
+
 # --- time response --------------------------------------------------------------------------
 
 LOAD_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
@@ -550,8 +568,11 @@ def loads_frame(sim) -> pd.DataFrame:
     Accepts ``sim.loads`` as a DataFrame (columns F_L ... F_Y; index = time, or rows matching
     ``sim.time``), a mapping, or an array (nt, 6).
     """
-    loads = sim.loads
     time = np.asarray(getattr(sim, "time", []), float)
+    loads = sim.loads
+    if callable(getattr(sim, "loads_frame", None)):
+        with contextlib.suppress(Exception):
+            loads = sim.loads_frame()
     if isinstance(loads, pd.DataFrame):
         frame = loads.copy()
         if "time" in frame.columns:
@@ -624,39 +645,39 @@ def _scale(label: str) -> tuple[float, str]:
 
 
 @styled
-def plot_time_histories(sim, bodies: Sequence[str] | None = None, ncols: int = 4) -> Figure:
-    """Displacement of every DOF of every body over time (mm; rotations in mrad, dashed).
+def plot_time_histories(sim, dofs: Sequence[str] | None = None, ncols: int = 8) -> Figure:
+    """Displacement of every DOF over time, one panel per DOF grouped by body (mm; rotations in
+    mrad), each panel scaled to its own trace so small motions stay visible.
 
     ``sim`` has ``.time`` (nt,), ``.dofs`` (n labels) and ``.displacement`` (nt, n) in SI.
     """
     t = np.asarray(sim.time, float)
-    dofs = list(sim.dofs)
+    labels = list(sim.dofs)
     disp = np.asarray(sim.displacement, float)
-    bodies = list(bodies) if bodies is not None else _bodies_of(dofs)
-    rows, cols = _grid(len(bodies), ncols)
-    fig = Figure(figsize=(13.0, 1.9 * rows + 0.9), layout="constrained")
+    chosen = list(dofs) if dofs is not None else labels
+    rows, cols = _grid(len(chosen), ncols)
+    fig = Figure(figsize=(13.0, 1.25 * rows + 0.9))
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
-    for ax, body in zip(axes, bodies, strict=False):
-        for i, label in enumerate(dofs):
-            if label.split(".", 1)[0] != body:
-                continue
-            scale, unit = _scale(label)
-            dof = label.split(".", 1)[1]
-            tt, yy = decimate(t, disp[:, i] * scale)
-            ax.plot(tt, yy, lw=0.7, color=DOF_COLORS.get(dof, GREY),
-                    ls="--" if _is_rotation(label) else "-", label=f"{dof} ({unit})")
-        ax.set_title(body, loc="left", fontsize=8.5)
-        ax.legend(fontsize=6, loc="upper right", ncols=3, handlelength=1.2, columnspacing=0.8)
-        ax.tick_params(labelsize=7)
-    for ax in axes[len(bodies):]:
+    fig.subplots_adjust(left=0.045, right=0.995, top=1 - 0.55 / (1.25 * rows + 0.9),
+                        bottom=0.5 / (1.25 * rows + 0.9), wspace=0.42, hspace=0.55)
+    for ax, label in zip(axes, chosen, strict=False):
+        i = labels.index(label)
+        scale, unit = _scale(label)
+        tt, yy = decimate(t, disp[:, i] * scale)
+        ax.plot(tt, yy, lw=0.6, color=_group_color(label.split(".", 1)[0]),
+                ls="-")
+        ax.set_title(f"{label} ({unit})", loc="left", fontsize=7, pad=2,
+                     fontweight="bold" if _is_rotation(label) else "normal")
+        ax.tick_params(labelsize=6, pad=1)
+        ax.yaxis.get_offset_text().set_fontsize(6)
+    for ax in axes[len(chosen):]:
         ax.set_visible(False)
-    for r in range(rows):
-        axes[r * cols].set_ylabel("mm | mrad", fontsize=7.5)
-    for ax in axes[max(0, len(bodies) - cols): len(bodies)]:
-        ax.set_xlabel("time (s)")
+    for ax in axes[max(0, len(chosen) - cols): len(chosen)]:
+        ax.set_xlabel("time (s)", fontsize=7)
         ax.xaxis.set_tick_params(labelbottom=True)
-    fig.suptitle("Time histories of every body (total displacement: static + vibration)",
-                 fontweight="bold", x=0.01, ha="left")
+    fig.suptitle("Time histories of every DOF (total displacement: static + vibration; mm, "
+                 "rotations in mrad; colour = body group)", fontweight="bold", x=0.01, ha="left",
+                 fontsize=10)
     return fig
 
 
@@ -669,7 +690,7 @@ def spectrum_of(sim, label: str, index: int) -> tuple[np.ndarray, np.ndarray]:
             f, p = _as_spectrum(out)
             if len(f) == len(p) and len(f) > 1:
                 return f, p
-        except Exception:  # noqa: BLE001 - fall back to our own estimate below
+        except Exception:  # fall back to our own estimate below
             pass
     from scipy.signal import welch
 
@@ -726,6 +747,7 @@ def plot_spectra(sim, mesh_frequency_hz: float | None = None, f_max: float = 120
     fig = Figure(figsize=(13.0, 1.9 * rows + 0.9), layout="constrained")
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
     for ax, body in zip(axes, bodies, strict=False):
+        peak, floor = 0.0, math.inf
         for label in dofs:
             if label.split(".", 1)[0] != body:
                 continue
@@ -735,12 +757,21 @@ def plot_spectra(sim, mesh_frequency_hz: float | None = None, f_max: float = 120
             dof = label.split(".", 1)[1]
             ax.semilogy(f[keep], p, lw=0.7, color=DOF_COLORS.get(dof, GREY),
                         ls="--" if _is_rotation(label) else "-", label=f"{dof} ({unit})")
+            good = p[np.isfinite(p)]
+            if len(good):
+                peak = max(peak, float(np.max(good)))
+                floor = min(floor, float(np.percentile(good, 5)) / 3)
+        if peak > 0:
+            ax.set_ylim(max(floor, peak * 10.0**-PSD_DECADES), peak * 3)
+        ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0,), numticks=5))
+        ax.yaxis.set_minor_locator(NullLocator())
         if mesh_frequency_hz:
             for h in (1, 2, 3):
                 if h * mesh_frequency_hz <= f_max:
                     ax.axvline(h * mesh_frequency_hz, color="black", lw=0.5, ls=":")
         ax.set_title(body, loc="left", fontsize=8.5)
-        ax.legend(fontsize=6, loc="upper right", ncols=3, handlelength=1.2, columnspacing=0.8)
+        ax.legend(fontsize=6, loc="upper right", ncols=3, handlelength=1.2, columnspacing=0.8,
+                  frameon=True, framealpha=0.75, edgecolor="none")
         ax.tick_params(labelsize=7)
     for ax in axes[len(bodies):]:
         ax.set_visible(False)

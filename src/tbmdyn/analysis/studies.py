@@ -1,0 +1,583 @@
+"""The paper's four parameter studies (MODEL.md §11), each beside the paper's finding (§12).
+
+``run_study(name, machine, out_dir)`` runs one study as a sweep (:mod:`tbmdyn.analysis.sweep`,
+so it runs in parallel and resumes) and writes into ``out_dir``:
+
+* ``NAME.nc`` - the sweep store (every case, its seed, status and metrics, SI units);
+* ``NAME.csv`` - the same cases as a table (SI units: m, rad, Hz);
+* ``NAME.png`` / ``NAME.svg`` - the counterpart of the paper's figure (mm, mrad, rpm, %);
+* ``NAME-findings.md`` / ``NAME-findings.csv`` - our finding beside the paper's.
+
+Studies (MODEL.md §11):
+
+``mass-ratio`` (paper Table 5, Fig. 11): center block 40 ... 60 % of a 64 000 kg cutterhead
+    (Table 5's five rows exactly, plus 1 % steps between them), each split the rest / 4. Amplitude
+    = half the peak-to-peak of the axial (z) displacement, the dominant direction (splits: the
+    largest over the four), RMS beside it.
+``speed`` (Fig. 12): the five engineering speeds 1.44, 2.7, 4, 5.44, 6.85 rpm and 1-7 rpm in
+    0.25 rpm steps; RMS of the center block's radial vibration and of its torsional angle ``rz``.
+    The window after the transient covers at least one revolution (at most 60 s) unless a
+    duration is given.
+``layout`` (Figs. 13-14): ``uniform`` (8 pinions at 45 deg from 0 deg), ``symmetric`` (the T2
+    azimuths, the default machine) and ``uneven`` (:data:`UNEVEN_AZIMUTHS_DEG`, an example).
+``motor-shaft`` (Table 6, Fig. 15): motor-pinion shaft stiffness 8.90e7 (solid short),
+    5.23e6 (solid long), 4.09e6 N*m/rad (hollow long); vibration of the pinions (gears).
+
+Every case is run ``replicates`` times (default 3) with load seeds ``base, base + 1, ...``; within
+a replicate every case has the same seed (common random numbers), so the differences between cases
+come from the parameter, not from the draw, and the spread over replicates is the load's
+uncertainty (error bars, and the ``spread`` column of the findings).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from tbmdyn.analysis.sweep import (
+    CUTTERHEAD_TOTAL_MASS,
+    Case,
+    SweepResult,
+    run_sweep,
+    toml_value,
+)
+from tbmdyn.errors import InputError
+from tbmdyn.machine.schema import PAPER_PINION_AZIMUTHS_DEG, Machine
+
+__all__ = [
+    "ENGINEERING_SPEEDS_RPM",
+    "STUDIES",
+    "TABLE5",
+    "TABLE6",
+    "UNEVEN_AZIMUTHS_DEG",
+    "UNIFORM_AZIMUTHS_DEG",
+    "StudyResult",
+    "run_studies",
+    "run_study",
+    "study_cases",
+]
+
+STUDIES = ("mass-ratio", "speed", "layout", "motor-shaft")
+
+TABLE5 = (  # center block %, center block kg, split %, split kg   [T5]
+    (40.0, 25600.0, 15.0, 9600.0),
+    (45.0, 28800.0, 13.75, 8800.0),
+    (50.0, 32000.0, 12.5, 8000.0),
+    (55.0, 35200.0, 11.25, 7200.0),
+    (60.0, 38400.0, 10.0, 6400.0),
+)
+TABLE6 = (  # name, shaft length m, torsional stiffness N*m/rad   [T6]
+    ("solid short", 0.5, 8.90e7),
+    ("solid long", 8.5, 5.23e6),
+    ("hollow long", 8.5, 4.09e6),
+)
+ENGINEERING_SPEEDS_RPM = (1.44, 2.7, 4.0, 5.44, 6.85)  # [§4.2]
+SPEED_SWEEP_RPM = tuple(float(v) for v in np.round(np.arange(1.0, 7.0 + 1e-9, 0.25), 6))
+UNIFORM_AZIMUTHS_DEG = tuple(45.0 * k for k in range(8))
+UNEVEN_AZIMUTHS_DEG = (15.0, 60.0, 100.0, 165.0, 200.0, 250.0, 290.0, 345.0)
+"""[assumed] An example of an uneven layout (the paper's Fig. 13 gives no azimuths)."""
+LAYOUTS = {"uniform": UNIFORM_AZIMUTHS_DEG, "symmetric": tuple(PAPER_PINION_AZIMUTHS_DEG),
+           "uneven": UNEVEN_AZIMUTHS_DEG}
+
+DEFAULT_DURATION = 10.0
+DEFAULT_TRANSIENT = 1.0
+DEFAULT_REPLICATES = 3
+MAX_WINDOW_S = 60.0
+
+
+@dataclass(frozen=True)
+class _Spec:
+    name: str
+    title: str
+    figure_ref: str
+    parameter: str  # coordinate shown on the x axis
+    metrics: tuple[str, ...]
+    cases: Callable[[Machine, bool], list[tuple[Any, list[tuple[str, Any]]]]]
+    figure: Callable[..., Any]
+    findings: Callable[..., pd.DataFrame]
+    per_case_duration: Callable[[Any, float], float] | None = None
+
+
+@dataclass
+class StudyResult:
+    """One study: per-case data, the per-value summary, our findings beside the paper's, files."""
+
+    name: str
+    title: str
+    figure_ref: str
+    data: pd.DataFrame
+    summary: pd.DataFrame
+    findings: pd.DataFrame
+    files: dict[str, Path] = field(default_factory=dict)
+    sweep: SweepResult | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def markdown(self) -> str:
+        """The findings as a markdown section."""
+        lines = [f"## {self.title} (paper {self.figure_ref})", "",
+                 f"{self.settings.get('description', '')}", "",
+                 "| quantity | ours | paper | note |", "|---|---|---|---|"]
+        for row in self.findings.itertuples(index=False):
+            lines.append(f"| {row.quantity} | {row.ours} | {row.paper} | {row.note} |")
+        return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------------------------
+# the cases of each study
+# ----------------------------------------------------------------------------------------------
+
+
+def _mass_cases(machine: Machine, quick: bool) -> list[tuple[Any, list[tuple[str, Any]]]]:
+    n = machine.cutterhead.split_count
+    if n != 4:
+        raise InputError(f"the mass-ratio study (Table 5) needs the four-split cutterhead, this machine has {n}",
+                         source="study", key="cutterhead.split_count")
+    rows = {pct: (center, split) for pct, center, _, split in TABLE5}
+    if not quick:
+        for pct in range(40, 61):
+            center = CUTTERHEAD_TOTAL_MASS * pct / 100.0
+            rows.setdefault(float(pct), (round(center, 6), round((CUTTERHEAD_TOTAL_MASS - center) / 4, 6)))
+    return [(pct, [("cutterhead.center_mass", c), ("cutterhead.split_mass", s)])
+            for pct, (c, s) in sorted(rows.items())]
+
+
+def _speed_cases(machine: Machine, quick: bool) -> list[tuple[Any, list[tuple[str, Any]]]]:
+    sweep = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0) if quick else SPEED_SWEEP_RPM
+    speeds = sorted(set(ENGINEERING_SPEEDS_RPM) | set(sweep))
+    return [(v, [("operation.speed_rpm", v)]) for v in speeds]
+
+
+def _layout_cases(machine: Machine, quick: bool) -> list[tuple[Any, list[tuple[str, Any]]]]:
+    if machine.drive.pinion_count != 8:
+        raise InputError("the layout study compares 8-pinion layouts", source="study", key="drive.pinion_count")
+    return [(name, [("drive.pinion_azimuths_deg", list(az))]) for name, az in LAYOUTS.items()]
+
+
+def _shaft_cases(machine: Machine, quick: bool) -> list[tuple[Any, list[tuple[str, Any]]]]:
+    return [(name, [("drive.motor_shaft_stiffness", k)]) for name, _, k in TABLE6]
+
+
+def _speed_duration(speed_rpm: float, transient: float) -> float:
+    """Transient plus a window of at least 9 s and one revolution (at most 60 s)."""
+    return float(transient + min(MAX_WINDOW_S, max(DEFAULT_DURATION - DEFAULT_TRANSIENT, 60.0 / speed_rpm)))
+
+
+# ----------------------------------------------------------------------------------------------
+# summary and findings
+# ----------------------------------------------------------------------------------------------
+
+
+def _summarize(data: pd.DataFrame, parameter: str, metrics: Sequence[str], order: Sequence[Any]) -> pd.DataFrame:
+    done = data[data["status"] == "done"]
+    g = done.groupby(parameter, sort=False)[list(metrics)]
+    mean = g.mean().reindex(order)
+    std = g.std(ddof=1).reindex(order)
+    count = g.count().reindex(order)
+    out = pd.concat({"mean": mean, "std": std, "n": count}, axis=1)
+    out.index.name = parameter
+    return out
+
+
+def _fmt(value: float, digits: int = 3) -> str:
+    if value is None or not np.isfinite(value):
+        return "n/a"
+    return f"{value:.{digits}g}"
+
+
+def _mm(v: float) -> float:
+    return float(v) * 1e3
+
+
+def _finding(quantity: str, ours: str, paper: str, note: str = "") -> dict[str, str]:
+    return {"quantity": quantity, "ours": ours, "paper": paper, "note": note}
+
+
+def _argext(series: pd.Series, largest: bool = False) -> Any:
+    s = series.dropna()
+    if s.empty:
+        return None
+    return s.idxmax() if largest else s.idxmin()
+
+
+def _mass_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
+    m = summary["mean"]
+    rows = []
+    c_amp = m["p2p:center.z"] / 2
+    s_amp = m["p2p:split*.z"] / 2
+    c_best = _argext(c_amp)
+    s_best = _argext(s_amp)
+    c_rms = _argext(m["rms:center.z"])
+    spread = summary["std"]["p2p:center.z"] / 2
+    rows.append(_finding(
+        "center mass fraction with the least center-block amplitude",
+        f"{_fmt(c_best)} % ({_fmt(_mm(c_amp.get(c_best, np.nan)))} ± "
+        f"{_fmt(_mm(spread.get(c_best, np.nan)), 2)} mm)" if c_best is not None else "n/a",
+        "53 %", "amplitude = half peak-to-peak of center.z"))
+    rows.append(_finding("center mass fraction with the least center-block RMS (axial)",
+                         f"{_fmt(c_rms)} %" if c_rms is not None else "n/a", "53 %", "RMS of center.z"))
+    rows.append(_finding(
+        "split mass fraction with the least split amplitude",
+        f"{_fmt((100 - s_best) / 4)} % (center {_fmt(s_best)} %)" if s_best is not None else "n/a",
+        "13 % (center 48 %)", "largest over the four splits of half peak-to-peak of split.z"))
+    lo, hi = c_amp.min(), c_amp.max()
+    rows.append(_finding("center-block amplitude range over 40-60 %",
+                         f"{_fmt(_mm(lo))}-{_fmt(_mm(hi))} mm ({_fmt(100 * (hi - lo) / hi, 2)} % variation)",
+                         "minimum near 53 %; recommends 50-55 %",
+                         "the mass moves the modes but hardly the quasi-static response to the cutting loads"))
+    return pd.DataFrame(rows)
+
+
+def _speed_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
+    m = summary["mean"]
+    radial = m["radial-rms:center"]
+    tors = m["rms:center.rz"]
+    r_peak = _argext(radial, largest=True)
+    t_min = _argext(tors)
+    eng = m.reindex(list(ENGINEERING_SPEEDS_RPM))
+    rows = [
+        _finding("speed of the largest radial RMS (center block)", f"{_fmt(r_peak)} rpm "
+                 f"({_fmt(_mm(radial.get(r_peak, np.nan)))} mm)" if r_peak is not None else "n/a",
+                 "a peak within 3-4 rpm"),
+        _finding("speed of the least torsional RMS (center block rz)",
+                 f"{_fmt(t_min)} rpm ({_fmt(_mm(tors.get(t_min, np.nan)))} mrad)" if t_min is not None else "n/a",
+                 "2.2 rpm"),
+        _finding("radial RMS at the engineering speeds 1.44, 2.7, 4, 5.44, 6.85 rpm",
+                 ", ".join(_fmt(_mm(v)) for v in eng["radial-rms:center"]) + " mm", "Fig. 12 (curve)"),
+        _finding("torsional RMS at the engineering speeds",
+                 ", ".join(_fmt(_mm(v)) for v in eng["rms:center.rz"]) + " mrad", "Fig. 12 (curve)"),
+    ]
+    return pd.DataFrame(rows)
+
+
+def _layout_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
+    m = summary["mean"]
+    s = summary["std"]
+    radial = m["radial-rms:center"]
+    best, worst = _argext(radial), _argext(radial, largest=True)
+    tors = m["rms:center.rz"]
+    rows = [
+        _finding("layout with the least radial vibration (center block RMS)",
+                 f"{best} ({_fmt(_mm(radial[best]))} ± {_fmt(_mm(s['radial-rms:center'][best]), 2)} mm)",
+                 "uniform"),
+        _finding("layout with the largest radial vibration",
+                 f"{worst} ({_fmt(_mm(radial[worst]))} mm)", "symmetric"),
+        _finding("largest radial vibration of the symmetric layout (center block)",
+                 f"{_fmt(_mm(m['radial-max:center']['symmetric']))} mm", "about 0.2 mm",
+                 "radial-max of the vibration about the mean"),
+        _finding("torsional RMS (center block) uniform / symmetric / uneven",
+                 " / ".join(_fmt(_mm(tors[k])) for k in LAYOUTS) + " mrad",
+                 "smaller influence than on the radial vibration"),
+    ]
+    return pd.DataFrame(rows)
+
+
+def _shaft_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
+    m = summary["mean"]
+    rms = m["radial-rms:pinion*"]
+    steadiest = _argext(rms)
+    span = m["p2p:pinion*.[hv]"]
+    widest = _argext(span, largest=True)
+    tot = m["summary:pinion*.radial:max_abs"]
+    twist = m["rms:motor*.rz-pinion*.rz"]
+    names = [k for k, _, _ in TABLE6]
+    rows = [
+        _finding("steadiest connection (least pinion radial vibration RMS)",
+                 f"{steadiest} ({_fmt(_mm(rms[steadiest]))} mm)", "solid short"),
+        _finding("largest pinion radial displacement (solid short / solid long / hollow long)",
+                 " / ".join(_fmt(_mm(tot[k])) for k in names) + " mm", "solid short <= 3.5e-2 mm",
+                 "total (static + vibration) radial displacement of the pinions"),
+        _finding("connection with the widest span (p-p) of pinion radial vibration",
+                 f"{widest} ({_fmt(_mm(span[widest]))} mm)", "hollow long (avoid it)"),
+        _finding("shaft twist RMS, motor - pinion (solid short / solid long / hollow long)",
+                 " / ".join(_fmt(_mm(twist[k])) for k in names) + " mrad", "not given"),
+    ]
+    return pd.DataFrame(rows)
+
+
+# ----------------------------------------------------------------------------------------------
+# figures
+# ----------------------------------------------------------------------------------------------
+
+
+def _palette() -> dict[str, str]:
+    from tbmdyn.output.plots import OKABE_ITO
+
+    return OKABE_ITO
+
+
+def _errorbar(ax, x, summary: pd.DataFrame, metric: str, scale: float, label: str, color: str,
+              marker: str = "o", ls: str = "-") -> None:
+    y = summary["mean"][metric].to_numpy(float) * scale
+    e = summary["std"][metric].fillna(0.0).to_numpy(float) * scale
+    ax.errorbar(x, y, yerr=e, color=color, marker=marker, ms=3.5, lw=1.1, ls=ls, capsize=2, label=label)
+
+
+def _figure(nrows: int = 1, ncols: int = 2, size: tuple[float, float] = (10.0, 3.8)):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    return fig, axes.ravel()
+
+
+def _mass_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
+    c = _palette()
+    fig, (ax1, ax2) = _figure()
+    pct = np.asarray(summary.index, float)
+    split_pct = (100.0 - pct) / 4
+    table5 = np.isin(pct, [r[0] for r in TABLE5])
+    _errorbar(ax1, split_pct, summary, "p2p:split*.z", 0.5e3, "amplitude (half p-p), axial", c["blue"])
+    _errorbar(ax1, split_pct, summary, "rms:split*.z", 1e3, "RMS, axial", c["sky"], marker="s", ls="--")
+    ax1.plot(split_pct[table5], summary["mean"]["p2p:split*.z"].to_numpy()[table5] * 0.5e3, "o", mfc="none",
+             mec=c["black"], ms=8, label="Table 5 rows")
+    ax1.axvline(13.0, color=c["vermillion"], ls=":", lw=1.2, label="paper's optimum 13 %")
+    ax1.set_xlabel("mass of each split (% of the 64 000 kg cutterhead)")
+    ax1.set_ylabel("split displacement (mm)")
+    ax1.set_title("(a) splits (largest of four)")
+    _errorbar(ax2, pct, summary, "p2p:center.z", 0.5e3, "amplitude (half p-p), axial", c["vermillion"])
+    _errorbar(ax2, pct, summary, "rms:center.z", 1e3, "RMS, axial", c["orange"], marker="s", ls="--")
+    ax2.plot(pct[table5], summary["mean"]["p2p:center.z"].to_numpy()[table5] * 0.5e3, "o", mfc="none",
+             mec=c["black"], ms=8, label="Table 5 rows")
+    ax2.axvline(53.0, color=c["blue"], ls=":", lw=1.2, label="paper's optimum 53 %")
+    ax2.set_xlabel("center block mass (% of the 64 000 kg cutterhead)")
+    ax2.set_ylabel("center block displacement (mm)")
+    ax2.set_title("(b) center block")
+    for ax in (ax1, ax2):
+        ax.legend(loc="best")
+    fig.suptitle("Cutterhead mass ratio and vibration amplitude (counterpart of the paper's Fig. 11)")
+    return fig
+
+
+def _speed_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
+    c = _palette()
+    fig, (ax1, ax2) = _figure()
+    speed = np.asarray(summary.index, float)
+    eng = np.isin(speed, ENGINEERING_SPEEDS_RPM)
+    try:
+        from tbmdyn import api
+
+        avoid = api.modal(machine).campbell.speeds_to_avoid_rpm
+    except Exception:  # the figure does without the resonance marks
+        avoid = []
+    for ax, metric, scale, label, color, unit in (
+            (ax1, "radial-rms:center", 1e3, "radial RMS", c["blue"], "mm"),
+            (ax2, "rms:center.rz", 1e3, "torsional RMS (rz)", c["vermillion"], "mrad")):
+        _errorbar(ax, speed, summary, metric, scale, label, color)
+        ax.plot(speed[eng], summary["mean"][metric].to_numpy()[eng] * scale, "D", mfc="none", mec=c["black"],
+                ms=7, label="engineering speeds")
+        for i, s in enumerate(avoid):
+            ax.axvline(s, color="#999999", lw=0.7, ls="--", label="our speeds to avoid" if i == 0 else None)
+        ax.set_xlabel("cutterhead speed (rpm)")
+        ax.set_ylabel(f"center block {label} ({unit})")
+    ax1.axvspan(3.0, 4.0, color=c["sky"], alpha=0.2, label="paper: radial peak 3-4 rpm")
+    ax2.axvline(2.2, color=c["green"], lw=1.2, ls=":", label="paper: least torsional RMS 2.2 rpm")
+    ax1.set_title("(a) radial vibration")
+    ax2.set_title("(b) torsional vibration")
+    for ax in (ax1, ax2):
+        ax.legend(loc="best")
+    fig.suptitle("Cutterhead speed and vibration RMS (counterpart of the paper's Fig. 12)")
+    return fig
+
+
+def _bars(ax, summary: pd.DataFrame, metrics: Sequence[tuple[str, str]], scale: float, colors: Sequence[str],
+          labels: Sequence[str]) -> None:
+    x = np.arange(len(summary.index))
+    w = 0.8 / len(metrics)
+    for i, (metric, name) in enumerate(metrics):
+        y = summary["mean"][metric].to_numpy(float) * scale
+        e = summary["std"][metric].fillna(0.0).to_numpy(float) * scale
+        ax.bar(x + (i - (len(metrics) - 1) / 2) * w, y, w * 0.92, yerr=e, capsize=2, color=colors[i], label=name)
+    ax.set_xticks(x, labels)
+
+
+def _layout_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
+    c = _palette()
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12.0, 3.8), layout="constrained")
+    gs = fig.add_gridspec(1, 3, width_ratios=[1.0, 1.4, 1.4])
+    axp = fig.add_subplot(gs[0], projection="polar")
+    colors = [c["blue"], c["vermillion"], c["green"]]
+    for i, (name, az) in enumerate(LAYOUTS.items()):
+        th = np.radians(az)
+        axp.plot(th, np.full(len(th), 1.0 + 0.25 * i), "o", color=colors[i], ms=5, label=name)
+    axp.set_rticks([])
+    axp.set_title("pinion azimuths (deg)")
+    axp.legend(loc="upper center", bbox_to_anchor=(0.5, -0.05), ncol=3)
+    ax1 = fig.add_subplot(gs[1])
+    ax2 = fig.add_subplot(gs[2])
+    names = list(summary.index)
+    _bars(ax1, summary, [("radial-rms:center", "center block RMS"), ("radial-max:center", "center block max"),
+                         ("radial-rms:ring", "ring gear RMS")], 1e3, [c["blue"], c["sky"], c["orange"]], names)
+    ax1.set_ylabel("radial vibration (mm)")
+    ax1.set_title("(a) radial")
+    _bars(ax2, summary, [("rms:center.rz", "center block RMS"), ("p2p:center.rz", "center block p-p")], 1e3,
+          [c["vermillion"], c["purple"]], names)
+    ax2.set_ylabel("torsional vibration (mrad)")
+    ax2.set_title("(b) torsional")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("gear layout")
+        ax.legend(loc="best")
+    fig.suptitle("Gear layout and cutterhead vibration (counterpart of the paper's Figs. 13-14)")
+    return fig
+
+
+def _shaft_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
+    c = _palette()
+    fig, (ax1, ax2) = _figure()
+    names = [f"{n}\n{k:.3g} N·m/rad" for n, _, k in TABLE6]
+    _bars(ax1, summary, [("radial-rms:pinion*", "radial vibration RMS"),
+                         ("p2p:pinion*.[hv]", "radial vibration p-p (h, v)"),
+                         ("summary:pinion*.radial:max_abs", "max radial displacement")], 1e3,
+          [c["blue"], c["sky"], c["orange"]], names)
+    ax1.axhline(0.035, color=c["vermillion"], ls=":", lw=1.2, label="paper: solid short <= 0.035 mm")
+    ax1.set_ylabel("pinion displacement (mm, largest of 8)")
+    ax1.set_title("(a) gear radial vibration")
+    _bars(ax2, summary, [("rms:motor*.rz-pinion*.rz", "shaft twist RMS"),
+                         ("p2p:motor*.rz-pinion*.rz", "shaft twist p-p")], 1e3, [c["purple"], c["vermillion"]], names)
+    ax2.set_ylabel("motor - pinion twist (mrad, largest of 8)")
+    ax2.set_title("(b) torsion across the motor shaft")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("motor connection shaft (Table 6)")
+        ax.legend(loc="best")
+    fig.suptitle("Motor connection shaft and gear vibration (counterpart of the paper's Fig. 15)")
+    return fig
+
+
+SPECS = {
+    "mass-ratio": _Spec(
+        "mass-ratio", "Split mass ratio", "Table 5, Fig. 11", "center_mass_pct",
+        ("p2p:center.z", "rms:center.z", "p2p:split*.z", "rms:split*.z", "radial-rms:center"),
+        _mass_cases, _mass_figure, _mass_findings),
+    "speed": _Spec(
+        "speed", "Cutterhead speed", "Fig. 12", "speed_rpm",
+        ("radial-rms:center", "rms:center.rz", "rms:center.z"),
+        _speed_cases, _speed_figure, _speed_findings, per_case_duration=_speed_duration),
+    "layout": _Spec(
+        "layout", "Gear layout", "Figs. 13-14", "layout",
+        ("radial-rms:center", "radial-max:center", "rms:center.rz", "p2p:center.rz", "radial-rms:ring",
+         "radial-rms:pinion*"),
+        _layout_cases, _layout_figure, _layout_findings),
+    "motor-shaft": _Spec(
+        "motor-shaft", "Motor connection shaft", "Table 6, Fig. 15", "shaft",
+        ("radial-rms:pinion*", "summary:pinion*.radial:max_abs", "p2p:pinion*.[hv]", "rms:motor*.rz-pinion*.rz",
+         "p2p:motor*.rz-pinion*.rz", "rms:pinion*.rz"),
+        _shaft_cases, _shaft_figure, _shaft_findings),
+}
+
+
+# ----------------------------------------------------------------------------------------------
+# running
+# ----------------------------------------------------------------------------------------------
+
+
+def study_cases(name: str, machine: Machine, *, replicates: int = DEFAULT_REPLICATES, quick: bool = False,
+                transient: float = DEFAULT_TRANSIENT, duration: float | None = None,
+                seed: int | None = None) -> list[Case]:
+    """The sweep cases of study ``name``: each value x each replicate (its own load seed)."""
+    spec = _spec(name)
+    base_seed = int(machine.loads.seed if seed is None else seed)
+    out = []
+    for value, params in spec.cases(machine, quick):
+        for k in range(replicates):
+            overrides = [f"{p}={toml_value(v)}" for p, v in params]
+            overrides.append(f"loads.seed={base_seed + k}")
+            if duration is None and spec.per_case_duration is not None:
+                overrides.append(f"solver.duration={toml_value(spec.per_case_duration(value, transient))}")
+            out.append(Case(coords=((spec.parameter, value), ("replicate", k)), overrides=tuple(overrides)))
+    return out
+
+
+def _spec(name: str) -> _Spec:
+    if name not in SPECS:
+        import difflib
+
+        close = difflib.get_close_matches(name, [*STUDIES, "all"], n=1, cutoff=0.4)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise InputError(f"unknown study {name!r}{hint} (studies: {', '.join(STUDIES)}, all)", source="study")
+    return SPECS[name]
+
+
+def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: float | None = None,
+              transient: float | None = None, dt: float | None = None, seed: int | None = None,
+              replicates: int = DEFAULT_REPLICATES, quick: bool = False, progress: bool = False,
+              jobs: int | None = None, workers: int | None = None, scheduler: str | None = None,
+              overwrite: bool = False) -> StudyResult:
+    """Run the paper's study ``name`` on ``machine``; write its data, figure and findings.
+
+    ``duration``: machine time per case (None: 10 s; the speed study: at least one revolution
+    after the transient); ``transient``: seconds skipped (default 1 s); ``replicates``: load
+    seeds per case; ``quick``: fewer values (Table 5 rows only, speeds 1-7 rpm in 1 rpm steps
+    plus the engineering speeds). Execution options as :func:`tbmdyn.analysis.sweep.run_sweep`.
+    """
+    from tbmdyn.output.files import ensure_writable_dir, write_text_atomic
+
+    spec = _spec(name)
+    if replicates < 1:
+        raise InputError(f"needs at least 1, got {replicates}", source="--replicates")
+    out = ensure_writable_dir(out_dir)
+    trans = DEFAULT_TRANSIENT if transient is None else float(transient)
+    dur = duration
+    if dur is None and spec.per_case_duration is None:
+        dur = max(DEFAULT_DURATION, trans + 1.0)
+    cases = study_cases(name, machine, replicates=replicates, quick=quick, transient=trans, duration=dur,
+                        seed=seed)
+    result = run_sweep(machine, cases, spec.metrics, out / f"{name}.nc", transient=trans, duration=dur, dt=dt,
+                       seed_mode="common", jobs=jobs, workers=workers, scheduler=scheduler, progress=progress,
+                       overwrite=overwrite, description=f"study {name}")
+    data = result.frame()
+    order = [v for v, _ in spec.cases(machine, quick)]
+    summary = _summarize(data, spec.parameter, spec.metrics, order)
+    failed = data[data["status"] != "done"]
+    if len(failed) == len(data):
+        raise RuntimeError(f"every case of the {name} study failed; first error: {failed['error'].iloc[0]}")
+    findings = spec.findings(summary, spec)
+    desc = (f"{len(order)} values x {replicates} load seed(s), {trans:g} s transient, "
+            + (f"{dur:g} s per case" if dur is not None else "at least one revolution per case")
+            + (f"; {len(failed)} case(s) failed (see {name}.nc)" if len(failed) else ""))
+    files = {"store": result.store}
+    csv_path = out / f"{name}.csv"
+    write_text_atomic(csv_path, data.to_csv(), key="--output")
+    files["csv"] = csv_path
+    from tbmdyn.output.plots import save_figure
+
+    fig = spec.figure(summary, spec, machine)
+    files.update({f"figure_{k}": v for k, v in save_figure(fig, out, name, formats=("png", "svg")).items()})
+    res = StudyResult(name=name, title=spec.title, figure_ref=spec.figure_ref, data=data, summary=summary,
+                      findings=findings, files=files, sweep=result,
+                      settings={"description": desc, "replicates": replicates, "transient": trans,
+                                "duration": dur, "quick": quick, "metrics": list(spec.metrics)})
+    md = out / f"{name}-findings.md"
+    write_text_atomic(md, res.markdown(), key="--output")
+    fcsv = out / f"{name}-findings.csv"
+    write_text_atomic(fcsv, findings.to_csv(index=False), key="--output")
+    files.update(findings_md=md, findings_csv=fcsv)
+    return res
+
+
+def run_studies(names: str | Sequence[str], machine: Machine, out_dir: str | Path, **kwargs: Any
+                ) -> list[StudyResult]:
+    """Run several studies (``"all"``: the four); also writes ``findings.md`` with every table."""
+    from tbmdyn.output.files import write_text_atomic
+
+    if isinstance(names, str):
+        names = list(STUDIES) if names == "all" else [names]
+    for n in names:
+        _spec(n)
+    results = [run_study(n, machine, out_dir, **kwargs) for n in names]
+    if len(results) > 1:
+        text = "# The paper's parameter studies: our findings beside the paper's\n\n" + "\n".join(
+            r.markdown() for r in results)
+        write_text_atomic(Path(out_dir) / "findings.md", text, key="--output")
+    return results
+
+
+def findings_json(results: Sequence[StudyResult]) -> str:
+    return json.dumps({r.name: r.findings.to_dict(orient="records") for r in results}, indent=1)
+
