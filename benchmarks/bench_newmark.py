@@ -16,6 +16,7 @@ Run alone: ``python -m benchmarks.bench_newmark``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import subprocess
@@ -56,7 +57,7 @@ def _tbm_system() -> System:
         from tbmdyn.analysis.response import speed_loop_matrices
 
         C, K = speed_loop_matrices(tbm)
-    except Exception:  # noqa: BLE001 - optional layer; the bare matrices are as representative
+    except Exception:  # optional layer; the bare matrices are as representative
         pass
     g = tbm.mesh_vectors
     if g.shape != (8, 64):
@@ -96,7 +97,7 @@ def _random_system(n: int = 64, m: int = 8, seed: int = 2025) -> System:
 def build_system() -> System:
     try:
         return _tbm_system()
-    except Exception as exc:  # noqa: BLE001 - fall back to the synthetic system, and say so
+    except Exception as exc:  # fall back to the synthetic system, and say so
         sysm = _random_system()
         sysm.label += f" (default TBM unavailable: {type(exc).__name__})"
         return sysm
@@ -109,7 +110,7 @@ def _force_block(n: int) -> np.ndarray:
     return np.ascontiguousarray(np.sin(2 * np.pi * 0.93 * t)[:, None] * shape)
 
 
-def time_numba(s: System, n_steps: int, repeats: int = 3) -> tuple[float, float, nm.NewmarkResult]:
+def time_numba(s: System, n_steps: int, repeats: int = 5) -> tuple[float, float, nm.NewmarkResult]:
     block = _force_block(s.M.shape[0])
 
     def force(i0: int, i1: int) -> np.ndarray:
@@ -176,7 +177,7 @@ def _opensees_importable() -> tuple[bool, str]:
     except (OSError, subprocess.TimeoutExpired) as exc:
         return False, str(exc)
     if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["exit status %d" % proc.returncode])[-1]
+        last = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
         return False, last
     return True, ""
 
@@ -229,11 +230,8 @@ def time_opensees(n_steps: int) -> tuple[dict[str, float], str]:
         return {}, f"OpenSeesPy not importable ({why}); run benchmarks/setup.sh"
     import openseespy.opensees as ops
 
-    log = os.devnull
-    try:
-        ops.logFile(log, "-noEcho")
-    except Exception:  # noqa: BLE001 - older builds lack -noEcho; output noise is harmless
-        pass
+    with contextlib.suppress(Exception):  # older builds lack -noEcho; the noise is harmless
+        ops.logFile(os.devnull, "-noEcho")
     rates: dict[str, float] = {}
     errors = []
     for system in OPENSEES_SYSTEMS:
@@ -243,7 +241,7 @@ def time_opensees(n_steps: int) -> tuple[dict[str, float], str]:
                 probe = _opensees_chain(ops, system, once, 500)
                 steps = int(min(max(probe * 1.0, 2000), 200_000))  # about a second each
                 rates[label] = max(probe, _opensees_chain(ops, system, once, steps))
-            except Exception as exc:  # noqa: BLE001 - a solver missing from this build
+            except Exception as exc:  # a solver missing from this build
                 errors.append(f"{label}: {exc}")
     ops.wipe()
     return rates, "; ".join(errors)
@@ -253,16 +251,18 @@ def run() -> list[dict]:
     s = build_system()
     rows: list[dict] = [{"metric": "system", "value": float(s.M.shape[0]), "unit": "DOF",
                          "note": s.label}]
-    rate, first, res = time_numba(s, 400_000)
+    rate, first, res = time_numba(s, 200_000)
     stats = nm._newmark_chunk.stats
+    hits, misses = sum(stats.cache_hits.values()), sum(stats.cache_misses.values())
     rows.append({"metric": "numba core", "value": rate, "unit": "steps/s",
-                 "note": f"{s.mesh.n_meshes} time-varying meshes, {res.factorizations} contact "
-                         f"states factored, output every {OUTPUT_EVERY}; target "
+                 "note": f"best of 5 x 200k steps, dt {DT:g} s; {s.mesh.n_meshes} time-varying "
+                         f"meshes, {res.factorizations} contact states, output every "
+                         f"{OUTPUT_EVERY}; target "
                          f">= {TARGET_STEPS_PER_S:.0e}: "
                          f"{'met' if rate >= TARGET_STEPS_PER_S else 'MISSED'}"})
     rows.append({"metric": "numba first call", "value": first, "unit": "s",
-                 "note": f"kernel cache hits {stats.cache_hits}, misses {stats.cache_misses} "
-                         "(misses = compiled in this run)"})
+                 "note": f"numba cache: {hits} hit(s), {misses} miss(es) (a miss = compiled "
+                         "in this run)"})
 
     n_np = 20_000
     np_rate, np_out = numpy_loop(s, n_np)

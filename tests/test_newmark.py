@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from tbmdyn.analysis import newmark
 from tbmdyn.analysis.newmark import MeshVariation, NewmarkResult, NonFiniteResponse, integrate
 
 # --------------------------------------------------------------------------------------------
@@ -44,12 +45,25 @@ def sdof_error(dt: float, duration: float = 2.0) -> float:
     return float(np.max(np.abs(res.displacement[:, 0] - exact)))
 
 
-def random_system(n: int, seed: int, *, damped: bool = True):
-    """Seeded SPD (M diagonal, K dense SPD) and Rayleigh C."""
+def random_system(n: int, seed: int, *, damped: bool = True, sparse: bool = False):
+    """Seeded SPD system: M diagonal, K dense SPD (or a sparse chain with a few long links),
+    C Rayleigh (so as dense or sparse as K)."""
     rng = np.random.default_rng(seed)
     M = np.diag(rng.uniform(1.0, 3.0, n))
-    A = rng.normal(size=(n, n))
-    K = 1e4 * (A @ A.T / n + np.eye(n))
+    if sparse:
+        K = np.zeros((n, n))
+        pairs = [(i, i + 1) for i in range(n - 1)] + [tuple(rng.choice(n, 2, replace=False))
+                                                      for _ in range(3)]
+        for i, j in pairs:
+            k = rng.uniform(0.5e4, 2e4)
+            K[i, i] += k
+            K[j, j] += k
+            K[i, j] -= k
+            K[j, i] -= k
+        K += 1e3 * np.eye(n)
+    else:
+        A = rng.normal(size=(n, n))
+        K = 1e4 * (A @ A.T / n + np.eye(n))
     C = (0.5 * M + 2e-4 * K) if damped else np.zeros((n, n))
     return M, C, K, rng
 
@@ -136,10 +150,13 @@ def test_damped_energy_decays():
     assert energy[-1] < 0.5 * energy[0]
 
 
-@pytest.mark.parametrize("te", [0.0, 2e-5])
-def test_time_varying_mesh_matches_brute_force(te):
-    n, m, dt, n_steps = 20, 3, 2e-4, 1500
-    M, C, K, rng = random_system(n, seed=11)
+@pytest.mark.parametrize(("te", "sparse"), [(0.0, False), (2e-5, False), (2e-5, True)])
+def test_time_varying_mesh_matches_brute_force(te, sparse):
+    n, m, dt, n_steps = 22, 3, 2e-4, 1500
+    M, C, K, rng = random_system(n, seed=11, sparse=sparse)
+    # both products with C: dense, and sliced-ELL sparse (n = 22 also pads the last slice)
+    fill = np.count_nonzero(C - np.diag(np.diag(C))) / n**2
+    assert (fill < newmark._DENSE_C_FRACTION) == sparse
     mesh = random_mesh(n, m, rng, te=te)
     K = K + mesh.vectors.T @ np.diag(mesh.k_mean) @ mesh.vectors
     t = np.arange(n_steps + 1) * dt

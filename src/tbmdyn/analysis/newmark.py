@@ -25,8 +25,9 @@ Newmark in the standard form (the source paper's Eqs. 23-27 swap beta and gamma)
     a_{n+1} = a0 (x_{n+1} - x) - a2 v - a3 a
     v_{n+1} = v + dt ((1 - gamma) a + gamma a_{n+1})
 
-The per-step work (numba, one core) is an O(n) update with the diagonal of M (or a CSR product
-when M is not diagonal), a CSR product with C and one dense product with the cached inverse.
+The per-step work (numba, one core) is an O(n) update with the diagonal of M (plus a CSR product
+when M is not diagonal), a sparse product with the off-diagonal part of C (sliced ELLPACK; dense
+when C is more than ~12 % full) and one dense product with the cached inverse.
 
 Units: SI throughout (s, m or rad, N or N*m, kg, N/m); rows of all arrays are time steps.
 """
@@ -51,7 +52,7 @@ ForceCallable = Callable[[int, int], np.ndarray]
 """``force(i_start, i_stop)`` -> rows of the force at steps ``i_start .. i_stop - 1``."""
 
 _MAX_MESHES = 62  # contact states are packed into an int64 bitmask
-_DENSE_C_FRACTION = 0.10  # off-diagonal fill of C above which a dense product beats CSR
+_DENSE_C_FRACTION = 0.12  # off-diagonal fill of C above which a dense product is faster
 
 
 class NonFiniteResponse(FloatingPointError):  # noqa: N818 - name fixed by the interface
@@ -275,39 +276,54 @@ def _contact_slots(t0, dt, i_start, freq, phase, duty, k_high, k_low, te_amp, kn
 
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False, inline="always")
 def _axpy_matvec(At, y, out):
-    """``out += At.T @ y`` as column axpys over the rows of ``At`` (contiguous, vectorizes)."""
+    """``out += At.T @ y`` as axpys over the contiguous rows of ``At``, eight at a time.
+
+    The inner loops have no reduction, so they vectorize under strict IEEE semantics; the
+    eightfold unrolling cuts the loads and stores of ``out``.
+    """
     n = y.shape[0]
+    m = out.shape[0]
     j = 0
-    while j + 4 <= n:
+    while j + 8 <= n:
         f0 = y[j]
         f1 = y[j + 1]
         f2 = y[j + 2]
         f3 = y[j + 3]
+        f4 = y[j + 4]
+        f5 = y[j + 5]
+        f6 = y[j + 6]
+        f7 = y[j + 7]
         r0 = At[j]
         r1 = At[j + 1]
         r2 = At[j + 2]
         r3 = At[j + 3]
-        for i in range(out.shape[0]):
-            out[i] += (r0[i] * f0 + r1[i] * f1) + (r2[i] * f2 + r3[i] * f3)
-        j += 4
+        r4 = At[j + 4]
+        r5 = At[j + 5]
+        r6 = At[j + 6]
+        r7 = At[j + 7]
+        for i in range(m):
+            out[i] += (((r0[i] * f0 + r1[i] * f1) + (r2[i] * f2 + r3[i] * f3))
+                       + ((r4[i] * f4 + r5[i] * f5) + (r6[i] * f6 + r7[i] * f7)))
+        j += 8
     while j < n:
         fj = y[j]
         rj = At[j]
-        for i in range(out.shape[0]):
+        for i in range(m):
             out[i] += rj[i] * fj
         j += 1
 
 
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False)
 def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, gvec,
-                   m_diag, m_off, m_ptr, m_idx, m_val, c_diag, c_dense, c_ptr, c_idx, c_val,
+                   m_diag, m_off, m_ptr, m_idx, m_val, c_diag, c_dense, c_rows, c_ptr, c_idx, c_val,
                    c0, c1, c2, c3, c4, c5, dt, gamma, out_every, out_x, out_v, out_a,
                    store_a, wk):
     """Advance (x, v, a) in place through rows ``k_first .. len(F)-1`` of this chunk.
 
     Row ``k`` of ``F``/``slots``/``te_coef`` belongs to global step ``step0 + k``. M is applied
     as ``diag(m_diag)`` plus (if ``m_off``) the CSR off-diagonal part; C as ``diag(c_diag)`` plus
-    the dense ``c_dense`` (when it has rows) or the CSR off-diagonal part. Returns -1 when done,
+    the dense ``c_dense`` (when it has rows) or the SELL-4 off-diagonal part (see
+    :func:`_sell4`). Returns -1 when done,
     else the chunk row of the first step whose new state is not finite (x, v, a then hold the
     last finite state, that of the step before).
     """
@@ -320,6 +336,7 @@ def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, g
     fh = wk[2]
     xn = wk[3]
     g1 = 1.0 - gamma
+    next_out = (step0 + k_first + out_every - 1) // out_every * out_every  # next kept step
     for k in range(k_first, F.shape[0]):
         s = slots[k]
         fs = fstate[s]
@@ -342,12 +359,24 @@ def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, g
                 fh[i] += acc
         if use_c_dense:
             _axpy_matvec(c_dense, u, fh)
-        else:
-            for i in range(n):
-                acc = 0.0
-                for p in range(c_ptr[i], c_ptr[i + 1]):
-                    acc += c_val[p] * u[c_idx[p]]
-                fh[i] += acc
+        else:  # SELL-4: slices of four rows (sorted by length), padded, interleaved
+            for sl in range(c_rows.shape[0]):
+                a0 = 0.0
+                a1 = 0.0
+                a2 = 0.0
+                a3 = 0.0
+                for q in range(c_ptr[sl], c_ptr[sl + 1]):
+                    vq = c_val[q]
+                    iq = c_idx[q]
+                    a0 += vq[0] * u[iq[0]]
+                    a1 += vq[1] * u[iq[1]]
+                    a2 += vq[2] * u[iq[2]]
+                    a3 += vq[3] * u[iq[3]]
+                rows = c_rows[sl]
+                fh[rows[0]] += a0
+                fh[rows[1]] += a1
+                fh[rows[2]] += a2
+                fh[rows[3]] += a3
         if use_te:
             for j in range(nm):
                 cj = te_coef[k, j]
@@ -372,9 +401,9 @@ def _newmark_chunk(x, v, a, F, k_first, step0, slots, kinv_t, fstate, te_coef, g
             x[i] = xn[i]
             v[i] = u[i]
             a[i] = w[i]
-        step = step0 + k
-        if step % out_every == 0:
-            r = step // out_every
+        if step0 + k == next_out:
+            r = next_out // out_every
+            next_out += out_every
             for i in range(n):
                 out_x[r, i] = x[i]
                 out_v[r, i] = v[i]
@@ -411,6 +440,38 @@ def _csr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
     np.add.at(ptr, rows + 1, 1)
     return np.cumsum(ptr), cols.astype(np.int64), np.ascontiguousarray(A[rows, cols])
+
+
+def _sell4(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sliced ELLPACK, slice height 4, rows sorted by length: (rows, ptr, idx, val).
+
+    Slice ``s`` holds rows ``rows[s]``; its entries ``q in ptr[s]:ptr[s+1]`` have values
+    ``val[q, r]`` at columns ``idx[q, r]`` of row ``rows[s, r]``. Padding has value 0 (and
+    column 0; padding rows, when ``n`` is not a multiple of 4, are row 0 with no entries).
+    """
+    n = A.shape[0]
+    lengths = np.count_nonzero(A, axis=1) if n else np.zeros(0, np.int64)
+    order = np.argsort(-lengths, kind="stable")
+    n_slices = (n + 3) // 4
+    rows = np.zeros((n_slices, 4), np.int64)
+    ptr = np.zeros(n_slices + 1, np.int64)
+    vals, cols = [], []
+    for sl in range(n_slices):
+        members = order[4 * sl : 4 * sl + 4]
+        rows[sl, : len(members)] = members
+        width = int(lengths[members].max()) if len(members) else 0
+        v = np.zeros((width, 4))
+        c = np.zeros((width, 4), np.int64)
+        for r, row in enumerate(members):
+            nz = np.flatnonzero(A[row])
+            v[: len(nz), r] = A[row, nz]
+            c[: len(nz), r] = nz
+        vals.append(v)
+        cols.append(c)
+        ptr[sl + 1] = ptr[sl] + width
+    val = np.ascontiguousarray(np.concatenate(vals)) if vals else np.zeros((0, 4))
+    idx = np.ascontiguousarray(np.concatenate(cols)) if cols else np.zeros((0, 4), np.int64)
+    return rows, ptr, idx, val
 
 
 def _check_int(value: object, name: str, minimum: int) -> int:
@@ -588,10 +649,10 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     c_offdiag = Cd - np.diag(c_diag)
     if np.count_nonzero(c_offdiag) > _DENSE_C_FRACTION * n * n:
         c_dense = np.ascontiguousarray(c_offdiag.T)
-        c_ptr, c_idx, c_val = _csr(np.zeros((n, n)))
+        c_rows, c_ptr, c_idx, c_val = _sell4(np.zeros((0, 0)))
     else:
         c_dense = np.zeros((0, n))
-        c_ptr, c_idx, c_val = _csr(c_offdiag)
+        c_rows, c_ptr, c_idx, c_val = _sell4(c_offdiag)
 
     if callable(force):
         force_fn: ForceCallable = force
@@ -701,7 +762,7 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     while True:
         status = _newmark_chunk(x, v, a, F, 1 if i_start == 0 else 0, i_start, slots,
                                 cache.kinv_t, cache.fstate, te, gvec, m_diag, not m_is_diag,
-                                m_ptr, m_idx, m_val, c_diag, c_dense, c_ptr, c_idx, c_val,
+                                m_ptr, m_idx, m_val, c_diag, c_dense, c_rows, c_ptr, c_idx, c_val,
                                 c0, c1, c2, c3, c4, c5, dt, gamma, output_every,
                                 out_x, out_v, out_a, store_acceleration, wk)
         if status >= 0:
