@@ -8,17 +8,21 @@ the static deflection under the mean cutterhead loads.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
-from tbmdyn.analysis.modal import ModalResult, modal_analysis
-from tbmdyn.analysis.resonance import CampbellResult, campbell, gear_frequency_table
-from tbmdyn.analysis.static import StaticResult, static_deflection
 from tbmdyn.machine.loader import load_machine
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.tbm import TBMModel, build_tbm
+
+if TYPE_CHECKING:  # the analyses are imported where used: `tbmdyn simulate` needs none of them
+    import pandas as pd
+
+    from tbmdyn.analysis.modal import ModalResult
+    from tbmdyn.analysis.resonance import CampbellResult
+    from tbmdyn.analysis.response import ResponseResult
+    from tbmdyn.analysis.static import StaticResult
 
 __all__ = ["ModalReport", "build", "load_machine", "mean_load_vector", "modal", "simulate", "static"]
 
@@ -73,6 +77,9 @@ class ModalReport:
 
 def modal(machine: Machine) -> ModalReport:
     """Natural frequencies, modes, energy distribution, Table 4 and speeds to avoid."""
+    from tbmdyn.analysis.modal import modal_analysis
+    from tbmdyn.analysis.resonance import campbell, gear_frequency_table
+
     tbm = build(machine)
     modes = modal_analysis(tbm.matrices)
     return ModalReport(tbm=tbm, modes=modes,
@@ -90,6 +97,8 @@ def mean_load_vector(tbm: TBMModel) -> np.ndarray:
 
 def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> StaticResult:
     """Static deflection under ``load`` (default: the mean cutterhead loads), motors balancing."""
+    from tbmdyn.analysis.static import static_deflection
+
     tbm = machine if isinstance(machine, TBMModel) else build(machine)
     f = mean_load_vector(tbm) if load is None else np.asarray(load, float)
     motors = [label for label in tbm.dofs if label.startswith("motor") and label.endswith(".rz")]
@@ -99,7 +108,7 @@ def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> Stati
 
 def simulate(machine: Machine | TBMModel, *, duration: float | None = None, dt: float | None = None,
              seed: int | None = None, output_every: int | None = None, save_forces: bool = False,
-             force_dt: bool = False, on_progress=None):
+             force_dt: bool = False, on_progress=None) -> ResponseResult:
     """Newmark time response through the machine's loads (defaults from ``[solver]``).
 
     Returns a :class:`tbmdyn.analysis.response.ResponseResult` (time histories of every DOF, the

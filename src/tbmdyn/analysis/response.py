@@ -172,16 +172,39 @@ class ResponseResult:
                           attrs=dict(self.attrs))
 
     def to_netcdf(self, path) -> None:
-        """Write the dataset (h5netcdf) atomically."""
+        """Write the dataset of :meth:`to_xarray` as NetCDF4 (h5netcdf), atomically.
+
+        Written with h5netcdf directly: the same file xarray writes, without paying xarray's
+        import and duck-array detection (about a second) in every ``tbmdyn simulate``.
+        """
+        import h5netcdf
+        import h5py
+
         from tbmdyn.output.files import atomic_path
 
-        ds = self.to_xarray()
         rows = max(1, min(len(self.time), 4096))
-        # explicit chunks: h5netcdf's default chunking of long (time, dof) arrays is ~5x slower
-        encoding = {name: {"chunksizes": (rows, var.shape[1])} for name, var in ds.data_vars.items()
-                    if var.ndim == 2}
-        with atomic_path(path) as tmp:
-            ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
+        n = len(self.dofs)
+        with atomic_path(path) as tmp, h5netcdf.File(tmp, "w") as f:
+            f.dimensions = {"time": len(self.time), "dof": n, "load": len(RESULTANT_NAMES)}
+            for name, values, units in (("time", self.time, "s"),):
+                var = f.create_variable(name, (name,), data=values)
+                var.attrs["units"] = units
+            f.create_variable("dof", ("dof",), dtype=h5py.string_dtype(), data=np.array(self.dofs, dtype=object))
+            f.create_variable("load", ("load",), dtype=h5py.string_dtype(),
+                              data=np.array(RESULTANT_NAMES, dtype=object))
+            arrays = [("displacement", self.displacement, "m or rad"), ("velocity", self.velocity, "m/s or rad/s")]
+            if self.force is not None:
+                arrays.append(("force", self.force, "N or N*m"))
+            for name, values, units in arrays:
+                var = f.create_variable(name, ("time", "dof"), data=values, chunks=(rows, n))
+                var.attrs["units"] = units
+            var = f.create_variable("loads", ("time", "load"), data=self.loads, chunks=(rows, len(RESULTANT_NAMES)))
+            var.attrs["units"] = "N or N*m"
+            var.attrs["long_name"] = "cutting loads F_L T_L M_X M_Y F_X F_Y"
+            var = f.create_variable("static", ("dof",), data=self.static)
+            var.attrs["units"] = "m or rad"
+            for key, value in self.attrs.items():
+                f.attrs[key] = value
 
 
 def _stats(x: np.ndarray, labels: list[str]) -> pd.DataFrame:

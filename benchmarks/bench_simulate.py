@@ -1,0 +1,54 @@
+"""The whole ``tbmdyn simulate``: 60 s of machine time at dt = 1e-4 (6e5 steps), in a fresh process.
+
+Measured as a user sees it: wall time of the command (imports, machine build, load generation,
+Newmark, NetCDF writing, summary), after one warm-up run that fills the numba cache; then the
+peak resident memory of runs of 15, 30, 60 and 120 s at a fixed output rate (100 samples/s), which
+must not grow with the duration beyond the output arrays themselves (64 DOFs x 2 x 8 bytes per
+sample: 1 MB per 10 s).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+EXE = str(Path(sys.executable).with_name("tbmdyn"))
+
+
+def _run(args: list[str]) -> tuple[float, float]:
+    """(wall seconds, peak RSS in MB) of one tbmdyn process."""
+    start = time.perf_counter()
+    proc = subprocess.Popen([EXE, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"tbmdyn {' '.join(args)} failed: {proc.stderr.read().decode()}")
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def run() -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = str(Path(tmp) / "run.nc")
+        _run(["simulate", "-o", out, "--duration", "1"])  # warm the numba cache
+        walls = [_run(["simulate", "-o", out, "--duration", "60", "--dt", "1e-4"])[0] for _ in range(3)]
+        best = min(walls)
+        rows.append({"metric": "tbmdyn simulate, 60 s at dt=1e-4 (6e5 steps), output every 10",
+                     "value": best, "unit": "s wall",
+                     "note": f"best of 3 ({', '.join(f'{w:.2f}' for w in walls)}); target <= 3 s"})
+        base = _run(["--help"])[1]
+        for duration in (15, 30, 60, 120):
+            _, rss = _run(["simulate", "-o", out, "--duration", str(duration), "--output-rate", "100"])
+            output_mb = duration * 100 * 64 * 2 * 8 / 1e6
+            rows.append({"metric": f"peak RSS, {duration} s at 100 samples/s", "value": rss, "unit": "MB",
+                         "note": f"output arrays {output_mb:.1f} MB; `tbmdyn --help` alone {base:.0f} MB"})
+    return rows
+
+
+if __name__ == "__main__":
+    for row in run():
+        print(row)
