@@ -179,3 +179,25 @@ def test_rayleigh_option():
     for f in machine.damping.rayleigh_band_hz:
         w = 2 * math.pi * f
         assert alpha / (2 * w) + beta * w / 2 == pytest.approx(machine.damping.rayleigh_ratio)
+
+
+def test_stiffness_sensitivity_matches_finite_difference():
+    """d f / d ln k of the motor shaft and the mesh against a central difference."""
+    from tbmdyn.analysis.modal import stiffness_sensitivity
+
+    base = load_machine()
+    tbm = api.build(base)
+    modes = modal_analysis(tbm.matrices)
+    sens = stiffness_sensitivity(modes, tbm.matrices)
+    # strain-energy shares of an elastic mode sum to one: sum_l d f/d ln k_l = f / 2
+    np.testing.assert_allclose(sens.sum(axis=1)[1:], modes.frequencies_hz[1:] / 2, rtol=1e-8)
+    h = 1e-4
+    for key, links in (("drive.motor_shaft_stiffness", "shaft"), ("drive.mesh_stiffness", "mesh")):
+        k0 = float(getattr(base.drive, key.split(".")[1]))
+        f = [modal_analysis(api.build(load_machine(overrides=[f"{key}={k0 * s}"])).matrices).frequencies_hz
+             for s in (1 - h, 1 + h)]
+        fd = (f[1] - f[0]) / (2 * h)
+        cols = [c for c, g in zip(sens.columns, tbm.matrices.link_groups, strict=True) if g == links]
+        analytic = sens[cols].sum(axis=1).to_numpy()
+        for k in (1, 8, 9, 20):  # elastic modes away from near-repeated clusters' mixing
+            assert analytic[k] == pytest.approx(fd[k], rel=1e-3, abs=1e-6 * modes.frequencies_hz[k])

@@ -60,9 +60,12 @@ def _machine(config: Path | None, overrides: list[str] | None):
 
 
 def _console(stderr: bool = False):
+    """Rich console; piped output gets a fixed 140 columns so tables do not fold."""
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False, soft_wrap=False, width=None)
+    stream = sys.stderr if stderr else sys.stdout
+    width = None if stream.isatty() else 140
+    return Console(stderr=stderr, highlight=False, soft_wrap=False, width=width)
 
 
 @app.command()
@@ -90,15 +93,16 @@ def params(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     if as_json:
         sys.stdout.write(parameters_json(machine) + "\n")
         return
+    from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=f"Parameters of {machine.name}", show_lines=False)
+    table = Table(title=f"Parameters of {escape(machine.name)}  (bold: assumptions, not from the paper)")
     for col in ("parameter", "value", "unit", "provenance"):
         table.add_column(col, overflow="fold")
     for row in parameter_rows(machine):
         value = f"{row.value:.6g}" if isinstance(row.value, float) else str(row.value)
-        prov = f"[bold]{row.provenance}[/bold]" if row.flagged else row.provenance
-        table.add_row(row.path, value, row.unit, prov)
+        prov = escape(row.provenance)
+        table.add_row(row.path, escape(value), row.unit, f"[bold]{prov}[/bold]" if row.flagged else prov)
     _console().print(table)
 
 
@@ -348,7 +352,7 @@ def _print_sweep(result, max_rows: int = 40) -> None:
     frame = result.frame()
     console = _console()
     table = Table(title=f"{result.store}: {len(frame)} cases (SI units: m, rad, Hz)")
-    cols = [c for c in frame.columns if c not in ("error", "seed")]
+    cols = [c for c in frame.columns if c not in ("error", "seed", "case_key")]
     for col in ["case", *cols]:
         table.add_column(str(col), justify="right", overflow="fold")
     for case, row in frame.head(max_rows).iterrows():
@@ -428,6 +432,32 @@ def optimize(parameter: Annotated[str, typer.Option("--parameter", help="machine
     console = _console()
     for line in result.lines():
         console.print(line)
+
+
+@app.command()
+@guarded
+def report(output: Annotated[Path, typer.Option("--output", "-o", help="report folder: new, empty "
+                                                "or an earlier report (replaced when complete)")],
+           config: ConfigOpt = None, set_: SetOpt = None,
+           studies: Annotated[bool, typer.Option("--studies", help="also run the paper's four "
+                                                 "parameter studies (slow)")] = False,
+           export: Annotated[list[str] | None, typer.Option("--export", help="also write DIR/"
+                                                            "tbmdyn.mat: 'mat' (repeatable)")] = None,
+           duration: Annotated[float | None, typer.Option("--duration", help="simulated time of "
+                                                          "the time response, s (default: "
+                                                          "solver.duration)")] = None) -> None:
+    """Everything for one machine as a self-contained HTML report: DIR/index.html, figures, data."""
+    from tbmdyn.output.report import stage_count, terminal_progress, write_report
+
+    machine = _machine(config, set_)
+    with terminal_progress(stage_count(studies, export or ())) as stage:
+        result = write_report(machine, output, studies=studies, export=export or (),
+                              duration=duration, source=str(config) if config else None,
+                              overrides=set_ or (), progress=stage)
+    for warning in result.warnings:
+        sys.stderr.write(f"tbmdyn: warning: {warning}\n")
+    _console(stderr=True).print(f"wrote {result.index} ({result.size_bytes / 1e6:.1f} MB, "
+                                f"{result.seconds:.0f} s)")
 
 
 def main() -> None:

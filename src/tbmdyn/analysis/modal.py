@@ -189,3 +189,18 @@ def modal_analysis(matrices: Matrices) -> ModalResult:
     big = np.argmax(np.abs(phi), axis=0)
     phi = phi * np.sign(phi[big, np.arange(phi.shape[1])])
     return ModalResult(dofs=matrices.dofs, eigenvalues=w2, shapes=phi, rigid=rigid, mass=M)
+
+
+def stiffness_sensitivity(modes: ModalResult, matrices: Matrices) -> pd.DataFrame:
+    """Logarithmic sensitivity of each natural frequency to each link stiffness, ``d f / d ln k``.
+
+    From ``d w / d p = phi^T (dK/dp - w^2 dM/dp) phi / (2 w)`` (MODEL.md §10) with
+    ``dK/dk_l = g_l g_l^T``: ``d f_k / d ln k_l = f_k * k_l (g_l . phi_k)^2 / (2 w_k^2)``, i.e. half
+    the frequency times the share of the mode's strain energy stored in link l (the shares of a
+    mode sum to one). Rows: modes (from 1); columns: link names; rigid modes are zero. Units: Hz.
+    """
+    strain = matrices.k[:, None] * (matrices.G @ modes.shapes) ** 2  # (links, modes)
+    w2 = np.where(modes.rigid, np.inf, modes.eigenvalues)
+    sens = (modes.frequencies_hz / (2.0 * w2))[None, :] * strain
+    return pd.DataFrame(sens.T, index=pd.RangeIndex(1, modes.n_modes + 1, name="mode"),
+                        columns=list(matrices.link_names))
