@@ -28,7 +28,7 @@ from cycler import cycler
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
-from matplotlib.ticker import LogLocator, NullLocator
+from matplotlib.ticker import LogLocator, MaxNLocator, NullLocator
 
 __all__ = [
     "OKABE_ITO",
@@ -669,6 +669,7 @@ def plot_time_histories(sim, dofs: Sequence[str] | None = None, ncols: int = 8) 
         ax.set_title(f"{label} ({unit})", loc="left", fontsize=7, pad=2,
                      fontweight="bold" if _is_rotation(label) else "normal")
         ax.tick_params(labelsize=6, pad=1)
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=3))
         ax.yaxis.get_offset_text().set_fontsize(6)
     for ax in axes[len(chosen):]:
         ax.set_visible(False)
@@ -744,8 +745,11 @@ def plot_spectra(sim, mesh_frequency_hz: float | None = None, f_max: float = 120
     dofs = list(spectra.columns)
     bodies = _bodies_of(dofs)
     rows, cols = _grid(len(bodies), ncols)
-    fig = Figure(figsize=(13.0, 1.9 * rows + 0.9), layout="constrained")
+    height = 1.75 * rows + 0.9
+    fig = Figure(figsize=(13.0, height))
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
+    fig.subplots_adjust(left=0.06, right=0.995, top=1 - 0.6 / height, bottom=0.5 / height,
+                        wspace=0.22, hspace=0.42)
     for ax, body in zip(axes, bodies, strict=False):
         peak, floor = 0.0, math.inf
         for label in dofs:

@@ -132,8 +132,7 @@ def stage_count(studies: bool, export: Sequence[str]) -> int:
 
 def _check_target(out_dir: str | Path) -> Path:
     """The absolute report folder; refuse files and folders that are not ours."""
-    target = Path(out_dir).expanduser()
-    target = Path(os.path.abspath(target))
+    target = Path(os.path.realpath(Path(out_dir).expanduser()))  # a symlink: its target
     if target.exists() and not target.is_dir():
         raise InputError("exists and is not a directory", source=str(out_dir), key="--output")
     if target.is_dir():
@@ -651,7 +650,7 @@ def _study_html(page: _Page, name: str, result: Any, out: Path) -> str:
     if frame is not None:
         page.csv(frame, f"study_{name}")
         parts.append('<div class="scroll">' + _frame_table(frame.head(60)) + "</div>")
-    files = sorted(p for p in out.rglob("*") if p.is_file())
+    files = sorted(p for p in out.rglob("*") if p.is_file() and not p.name.startswith("."))
     stems = {}
     for p in files:
         if p.suffix.lower() in (".svg", ".png"):
@@ -783,44 +782,58 @@ def _displacement_rows(add, tbm, td: _TimeData, disp_rows, measure: str) -> None
     def peak(label: str) -> float:
         return float(np.max(np.abs(td.column(label))))
 
+    def amp(label: str) -> float:
+        x = td.column(label)
+        return 0.5 * float(np.max(x) - np.min(x))
+
+    def both(label: str) -> str:
+        return f"{peak(label) * mm:.4f} mm (vibration ½p2p {amp(label) * mm:.4f} mm)"
+
     def in_range(values: Sequence[float], lo: float, hi: float) -> bool:
-        return min(values) >= lo * (1 - RANGE_TOLERANCE) and max(values) <= hi * (1 + RANGE_TOLERANCE)
+        return (min(values) >= lo * (1 - RANGE_TOLERANCE)
+                and max(values) <= hi * (1 + RANGE_TOLERANCE))
 
     cz = peak("center.z") * mm
-    add(disp_rows[0][0], disp_rows[0][1], f"{cz:.3f} mm",
+    add(disp_rows[0][0], disp_rows[0][1], both("center.z"),
         abs(cz - 0.85) / 0.85 <= VALUE_TOLERANCE,
-        f"{measure}; agree within {VALUE_TOLERANCE:.0%}; depends on the assumed cutter forces "
-        "and geology (MODEL.md §8), which the paper does not fully give")
-    translations = [d for d in td.dofs if d.split(".", 1)[1] not in ("rx", "ry", "rz")]
-    biggest = max(translations, key=peak)
+        f"{measure}; agree within {VALUE_TOLERANCE:.0%}; set by the cutter forces and geology, "
+        "[assumed] where the paper gives none (MODEL.md §8)")
+    # split tangential DOFs carry the drive's rigid-rotation excursion a_L*rz: not vibration
+    candidates = [d for d in td.dofs if d.split(".", 1)[1] not in ("rx", "ry", "rz", "tau")]
+    biggest = max(candidates, key=peak)
     add(disp_rows[1][0], disp_rows[1][1], f"{biggest} ({peak(biggest) * mm:.3f} mm)",
-        biggest == "center.z", "largest max |x| over all translational DOFs")
+        biggest == "center.z",
+        "largest max |x| over the translational DOFs (split tangential DOFs left out: they "
+        "carry the drive rotation a_L·rz)")
     x, y = _global_xy(tbm, td, "center")
     ratio = float(np.max(np.abs(y)) / max(np.max(np.abs(x)), 1e-300))
-    add(disp_rows[2][0], disp_rows[2][1], f"{ratio:.2f}", 2.0 * (1 - RANGE_TOLERANCE) <= ratio
-        <= 3.0 * (1 + RANGE_TOLERANCE),
-        "max |Y| / max |X| of the center block; the soft-over-hard face loads it vertically")
+    add(disp_rows[2][0], disp_rows[2][1], f"{ratio:.2f}",
+        2.0 * (1 - RANGE_TOLERANCE) <= ratio <= 3.0 * (1 + RANGE_TOLERANCE),
+        f"max |Y| / max |X| of the center block; agree inside 2–3 ±{RANGE_TOLERANCE:.0%}; "
+        "depends on the [assumed] soft-over-hard face and cutter layout")
     rx, ry = _global_xy(tbm, td, "ring")
     radial = float(np.max(np.hypot(rx, ry)))
     ring_ratio = peak("ring.z") / max(radial, 1e-300)
-    add(disp_rows[3][0], disp_rows[3][1], f"{ring_ratio:.1f}",
-        10**0.5 <= ring_ratio <= 10**1.5,
-        "max |z| / max radial; agree when within half a decade of 10")
+    add(disp_rows[3][0], disp_rows[3][1], f"{ring_ratio:.1f}", 5.0 <= ring_ratio <= 20.0,
+        "max |z| / max radial displacement of the ring gear; agree within 5–20")
     pinions = [b.name for b in tbm.model.bodies if b.name.startswith("pinion")]
     px = [float(np.max(np.abs(_global_xy(tbm, td, p)[0]))) * mm for p in pinions]
     py = [float(np.max(np.abs(_global_xy(tbm, td, p)[1]))) * mm for p in pinions]
     for row, values, (lo, hi) in ((disp_rows[4], px, (0.010, 0.028)),
                                   (disp_rows[5], py, (0.012, 0.032))):
-        add(row[0], row[1], f"{min(values):.4f}–{max(values):.4f} mm",
+        add(row[0], row[1],
+            f"{min(values):.4f}–{max(values):.4f} mm" if values else "—",
             in_range(values, lo, hi) if values else None,
             f"range over the {len(values)} pinions of {measure}, h/v projected on X/Y; agree "
-            f"when inside the paper's range ±{RANGE_TOLERANCE:.0%}")
+            f"when inside the paper's range ±{RANGE_TOLERANCE:.0%}; the mesh stiffness is "
+            "[assumed]")
     for row, label, (lo, hi) in ((disp_rows[6], "shell.z", (0.006, 0.014)),
                                  (disp_rows[7], "beam.z", (0.02, 0.045))):
         v = peak(label) * mm
-        add(row[0], row[1], f"{v:.4f} mm", in_range([v], lo, hi),
-            f"{measure}; agree when inside the paper's range ±{RANGE_TOLERANCE:.0%}; set by the "
-            "propulsion stiffnesses, partly [assumed]")
+        add(row[0], row[1], both(label), in_range([v], lo, hi),
+            f"{measure}; agree when inside the paper's range ±{RANGE_TOLERANCE:.0%}; mostly the "
+            "static deflection under the thrust, set by the propulsion stiffnesses (partly "
+            "[assumed])")
 
 
 def _paper_section(page: _Page, frame: pd.DataFrame) -> str:
@@ -900,7 +913,10 @@ tr.rigid td { color: var(--muted); font-style: italic; }
 .na { color: var(--muted); }
 .unavailable { padding: .6rem .9rem; background: #f3f3f3; border-left: 4px solid #888; }
 .warning { padding: .5rem .9rem; background: #fde3d4; border-left: 4px solid #D55E00; }
-ul.inline { display: flex; flex-wrap: wrap; gap: .3rem 1.2rem; padding-left: 1.2rem; }
+ul.inline { display: flex; flex-wrap: wrap; gap: .35rem .6rem; padding-left: 0;
+            list-style: none; }
+ul.inline li { background: #eef3f8; border: 1px solid #c9d6e3; border-radius: 3px;
+               padding: .05rem .5rem; font-variant-numeric: tabular-nums; }
 code { font-size: .92em; }
 #selfcheck { display: none; }
 @media print {
@@ -982,8 +998,9 @@ def _files_section(root: Path) -> str:
     for p in files:
         rel = p.relative_to(root).as_posix()
         rows.append([f'<a href="{_e(rel)}">{_e(rel)}</a>', f"{p.stat().st_size / 1024:,.1f} kB"])
-    return ("<p>Everything in this folder (figures as SVG and PNG, the data behind every figure "
-            "and table as CSV in SI units).</p>"
+    return ("<p>Everything in this folder: figures as SVG and PNG, the data behind every figure "
+            "and table as CSV (SI units unless a <code>unit</code> column says otherwise), the "
+            "resolved machine as TOML.</p>"
             + _table(["file", "size"], rows, table_id="files-table", raw=True, numeric=(1,)))
 
 
