@@ -13,8 +13,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 report: $(STAMP)
-	@echo "tbmdyn report is not built yet: running tbmdyn modal on the built-in machine instead"
-	$(BIN)/tbmdyn modal
+	$(BIN)/tbmdyn report -o report
+	@echo "open report/index.html"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -1,6 +1,6 @@
 """Sweep throughput: cases per minute of the ``speed`` study, one process vs local worker processes.
 
-Both runs use the same 30 cases (the five engineering speeds and 1-7 rpm in 0.25 rpm steps, one
+Both runs use the same 29 cases (the five engineering speeds and 1-7 rpm in 0.25 rpm steps, one
 load seed, 4 s of machine time each at dt = 1e-4 s, metrics of the study) and write their own
 store, so the parallel figure includes process start-up and the store writes.
 """

@@ -20,6 +20,7 @@ Fits and repeats run in worker processes (``jobs``; 1 = this process).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,6 +32,7 @@ from tbmdyn.analysis.sweep import (
     DEFAULT_TRANSIENT,
     Metric,
     _check_path,
+    _exit_with_parent,
     _mp_context,
     case_machine,
     check_metrics,
@@ -185,7 +187,8 @@ def _map(fn: Callable[..., dict[str, Any]], args: Sequence[tuple[Any, ...]], job
         return [fn(*a) for a in args]
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=_mp_context()) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=_mp_context(),
+                             initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(fn, *a) for a in args]
         return [f.result() for f in futures]
 
@@ -201,8 +204,6 @@ def optimize(machine: Machine, parameter: str, bounds: tuple[float, float] | str
     ``repeats``/``refits``: extra load seeds for the uncertainty; ``duration``/``dt``: None = the
     machine's solver settings; ``transient``: seconds skipped (default 1 s).
     """
-    import os
-
     from tbmdyn import api
 
     _check_path(parameter, "--parameter")

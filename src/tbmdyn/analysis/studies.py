@@ -194,8 +194,42 @@ def _mm(v: float) -> float:
     return float(v) * 1e3
 
 
+def _pm(value: float, std: float, unit: str) -> str:
+    """``value ± std unit`` (the spread over load seeds), or ``value unit`` with one seed."""
+    if std is None or not np.isfinite(std):
+        return f"{_fmt(value)} {unit}"
+    return f"{_fmt(value)} ± {_fmt(std, 2)} {unit}"
+
+
 def _finding(quantity: str, ours: str, paper: str, note: str = "") -> dict[str, str]:
     return {"quantity": quantity, "ours": ours, "paper": paper, "note": note}
+
+
+def _within_spread(summary: pd.DataFrame, metric: str, scale: float = 1.0) -> str:
+    """A note when the differences between the values are no larger than the load-seed spread."""
+    mean = summary["mean"][metric].dropna() * scale
+    std = summary["std"][metric].dropna() * scale
+    if len(mean) < 2 or std.empty:
+        return ""
+    spread = float(np.median(std))
+    span = float(mean.max() - mean.min())
+    if span <= 2.0 * spread:
+        return (f"differences ({_fmt(_mm(span), 2)} mm) within twice the load-seed spread "
+                f"({_fmt(_mm(spread), 2)} mm): not significant")
+    return f"differences {_fmt(_mm(span), 2)} mm vs load-seed spread {_fmt(_mm(spread), 2)} mm"
+
+
+def _local_peaks(summary: pd.DataFrame, metric: str) -> list[float]:
+    """Values of the parameter where the metric stands above both neighbours by more than its spread."""
+    mean = summary["mean"][metric]
+    std = summary["std"][metric].fillna(0.0)
+    x = list(mean.index)
+    out = []
+    for i in range(1, len(x) - 1):
+        rise = mean.iloc[i] - max(mean.iloc[i - 1], mean.iloc[i + 1])
+        if rise > 0 and rise > std.iloc[i]:
+            out.append(float(x[i]))
+    return out
 
 
 def _argext(series: pd.Series, largest: bool = False) -> Any:
@@ -216,15 +250,16 @@ def _mass_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     spread = summary["std"]["p2p:center.z"] / 2
     rows.append(_finding(
         "center mass fraction with the least center-block amplitude",
-        f"{_fmt(c_best)} % ({_fmt(_mm(c_amp.get(c_best, np.nan)))} ± "
-        f"{_fmt(_mm(spread.get(c_best, np.nan)), 2)} mm)" if c_best is not None else "n/a",
-        "53 %", "amplitude = half peak-to-peak of center.z"))
+        f"{_fmt(c_best)} % ({_pm(_mm(c_amp[c_best]), _mm(spread[c_best]), 'mm')})" if c_best is not None
+        else "n/a",
+        "53 %", "amplitude = half peak-to-peak of center.z; " + _within_spread(summary, "p2p:center.z", 0.5)))
     rows.append(_finding("center mass fraction with the least center-block RMS (axial)",
                          f"{_fmt(c_rms)} %" if c_rms is not None else "n/a", "53 %", "RMS of center.z"))
     rows.append(_finding(
         "split mass fraction with the least split amplitude",
         f"{_fmt((100 - s_best) / 4)} % (center {_fmt(s_best)} %)" if s_best is not None else "n/a",
-        "13 % (center 48 %)", "largest over the four splits of half peak-to-peak of split.z"))
+        "13 % (center 48 %)", "largest over the four splits of half peak-to-peak of split.z; the paper's 13 % "
+        "split and 53 % center optima are not one design (4 x 13 % + 53 % = 105 %)"))
     lo, hi = c_amp.min(), c_amp.max()
     rows.append(_finding("center-block amplitude range over 40-60 %",
                          f"{_fmt(_mm(lo))}-{_fmt(_mm(hi))} mm ({_fmt(100 * (hi - lo) / hi, 2)} % variation)",
@@ -244,6 +279,9 @@ def _speed_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
         _finding("speed of the largest radial RMS (center block)", f"{_fmt(r_peak)} rpm "
                  f"({_fmt(_mm(radial.get(r_peak, np.nan)))} mm)" if r_peak is not None else "n/a",
                  "a peak within 3-4 rpm"),
+        _finding("local peaks of the radial RMS (above both neighbours by more than the seed spread)",
+                 ", ".join(f"{_fmt(v)} rpm" for v in _local_peaks(summary, "radial-rms:center")) or "none",
+                 "3-4 rpm", "compare with the speeds to avoid of tbmdyn modal"),
         _finding("speed of the least torsional RMS (center block rz)",
                  f"{_fmt(t_min)} rpm ({_fmt(_mm(tors.get(t_min, np.nan)))} mrad)" if t_min is not None else "n/a",
                  "2.2 rpm"),
@@ -263,8 +301,8 @@ def _layout_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     tors = m["rms:center.rz"]
     rows = [
         _finding("layout with the least radial vibration (center block RMS)",
-                 f"{best} ({_fmt(_mm(radial[best]))} ± {_fmt(_mm(s['radial-rms:center'][best]), 2)} mm)",
-                 "uniform"),
+                 f"{best} ({_pm(_mm(radial[best]), _mm(s['radial-rms:center'][best]), 'mm')})",
+                 "uniform", _within_spread(summary, "radial-rms:center")),
         _finding("layout with the largest radial vibration",
                  f"{worst} ({_fmt(_mm(radial[worst]))} mm)", "symmetric"),
         _finding("largest radial vibration of the symmetric layout (center block)",
@@ -288,7 +326,8 @@ def _shaft_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     names = [k for k, _, _ in TABLE6]
     rows = [
         _finding("steadiest connection (least pinion radial vibration RMS)",
-                 f"{steadiest} ({_fmt(_mm(rms[steadiest]))} mm)", "solid short"),
+                 f"{steadiest} ({_fmt(_mm(rms[steadiest]))} mm)", "solid short",
+                 _within_spread(summary, "radial-rms:pinion*")),
         _finding("largest pinion radial displacement (solid short / solid long / hollow long)",
                  " / ".join(_fmt(_mm(tot[k])) for k in names) + " mm", "solid short <= 3.5e-2 mm",
                  "total (static + vibration) radial displacement of the pinions"),

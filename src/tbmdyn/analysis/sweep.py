@@ -22,8 +22,8 @@ make the product. ``PATH`` is a machine-file path (``operation.speed_rpm``) or a
 ``rms:A-B``             (any of the four) the difference of two DOFs, e.g. the shaft twist
                         ``rms:motor*.rz-pinion*.rz`` (patterns paired in natural order)
 ``radial-rms:BODY``     RMS of the body's radial vibration magnitude
-                        ``rho(t) = |(x - mean x, y - mean y)|`` (``x``/``y`` DOFs; a split's ``mu``,
-                        a pinion's ``v``); also ``radial-p2p``, ``radial-max``, ``radial-mean``
+                        ``rho(t) = |(x - mean x, y - mean y)|`` (``x``/``y`` DOFs; a pinion's ``h``,
+                        ``v``; a split's ``mu``); also ``radial-p2p``, ``radial-max``, ``radial-mean``
 ``freq:K``              the K-th natural frequency in Hz (1-based, ascending, rigid modes included,
                         as ``tbmdyn modal``)
 ``summary:KEY:COLUMN``  a column (mean, rms, p2p, max_abs) of the time-response summary: KEY a DOF
@@ -79,6 +79,7 @@ import math
 import os
 import re
 import socket
+import sys
 import time
 import tomllib
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -234,9 +235,10 @@ def _bodies(dofs: Sequence[str]) -> list[str]:
 
 
 def _radial_dofs(body: str, dofs: Sequence[str]) -> list[str]:
-    """The DOFs whose vector sum is the body's radial vibration (x and y, else mu, else v)."""
+    """The DOFs whose vector sum is the body's radial vibration: x and y; a pinion's h and v (its
+    in-plane motion); a split's mu (its tau carries the drive's rigid rotation a_L * rz)."""
     have = {d.split(".", 1)[1] for d in dofs if d.split(".", 1)[0] == body}
-    for group in (("x", "y"), ("mu",), ("v",)):
+    for group in (("x", "y"), ("h", "v"), ("mu",)):
         if set(group) <= have:
             return [f"{body}.{g}" for g in group]
     return []
@@ -256,7 +258,7 @@ def check_metrics(metrics: Sequence[Metric], dofs: Sequence[str]) -> None:
         elif m.kind == "radial":
             found = _matches(m.target, bodies, "body", m)
             if not any(_radial_dofs(b, dofs) for b in found):
-                raise InputError(f"body {m.target!r} has no radial DOFs (x/y, mu or v)", source="--metric",
+                raise InputError(f"body {m.target!r} has no radial DOFs (x/y, h/v or mu)", source="--metric",
                                  key=m.text)
         elif m.kind == "summary":
             _matches(m.target, [*dofs, *_summary_radial_keys(dofs)], "DOF or BODY.radial", m)
@@ -741,6 +743,8 @@ def run_case_task(payload: dict[str, Any]) -> dict[str, Any]:
         out["status"] = "done"
     except InputError as exc:
         out["error"] = exc.message
+    except CaseError as exc:
+        out["error"] = " ".join(str(exc).split())
     except Exception as exc:  # recorded per case, the sweep goes on
         out["error"] = _one_line(exc)
     out["elapsed_s"] = time.perf_counter() - t0
@@ -765,12 +769,41 @@ def _mp_context():
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker when the sweep process dies (killed, crashed).
+
+    A pool worker blocked on its task queue would otherwise live on as an orphan. Linux:
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; everywhere: a thread that checks the parent's pid.
+    """
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(0.5)
+
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    threading.Thread(target=watch, name="tbmdyn-parent-watch", daemon=True).start()
+
+
 def _iter_processes(payloads: Sequence[dict[str, Any]], jobs: int) -> Iterator[dict[str, Any]]:
     """Submit every case to a process pool now; return an iterator over results as they finish."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context())
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context(), initializer=_exit_with_parent,
+                               initargs=(os.getpid(),))
     futures = [pool.submit(run_case_task, p) for p in payloads]
 
     def results() -> Iterator[dict[str, Any]]:
@@ -972,12 +1005,12 @@ class SweepResult:
         return json.loads(self.dataset.attrs["metrics"])
 
     def frame(self):
-        """One row per case: parameters, metrics, status and error (pandas)."""
+        """One row per case: parameters, metrics, status, error, seed and overrides (pandas)."""
         ds = self.dataset
         names = json.loads(ds.attrs["parameters"])
         cols = {n: ds[n].values for n in names}
         cols.update({m: ds[m].values for m in self.metrics})
-        cols.update({k: ds[k].values for k in ("status", "error", "seed")})
+        cols.update({k: ds[k].values for k in ("status", "error", "seed", "case_key")})
         import pandas as pd
 
         return pd.DataFrame(cols, index=pd.Index(ds["case"].values, name="case"))
@@ -1000,7 +1033,7 @@ def _executor_name(jobs: int, workers: int | None, scheduler: str | None) -> str
     return "this process" if jobs == 1 else f"{jobs} local worker processes"
 
 
-def _progress(enabled: bool, total: int, done: int):
+def _progress(enabled: bool, total: int, done: int, label: str = "sweep"):
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -1016,7 +1049,7 @@ def _progress(enabled: bool, total: int, done: int):
                         TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
                         TextColumn("left"), TimeRemainingColumn(), console=console,
                         disable=not (enabled and console.is_terminal), transient=False)
-    task = progress.add_task("sweep", total=total, completed=done, failed=0)
+    task = progress.add_task(label, total=total, completed=done, failed=0)
     return progress, task
 
 
@@ -1124,7 +1157,7 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
                      "metrics": [m.text for m in metrics], "transient": trans, "seed": seeds[i],
                      "duration": duration, "dt": dt, "evaluator": evaluator}
                     for i in todo]
-        n_jobs = int(jobs) if jobs is not None else max(1, min(os.cpu_count() or 1, len(todo)))
+        n_jobs = max(1, min(int(jobs) if jobs is not None else (os.cpu_count() or 1), len(todo) or 1))
         executor = _executor_name(n_jobs, workers, scheduler)
         if not payloads:
             results: Iterator[dict[str, Any]] = iter(())
@@ -1137,7 +1170,7 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
 
         exit_after = int(os.environ.get(EXIT_AFTER_ENV, "0") or 0)
         computed = failed = 0
-        bar, task = _progress(progress, len(cases), skipped)
+        bar, task = _progress(progress, len(cases), skipped, description)
         with bar:
             for res in results:
                 i = res["index"]
