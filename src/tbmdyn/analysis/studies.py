@@ -264,7 +264,8 @@ def _mass_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     rows.append(_finding("center-block amplitude range over 40-60 %",
                          f"{_fmt(_mm(lo))}-{_fmt(_mm(hi))} mm ({_fmt(100 * (hi - lo) / hi, 2)} % variation)",
                          "minimum near 53 %; recommends 50-55 %",
-                         "the mass moves the modes but hardly the quasi-static response to the cutting loads"))
+                         "the loads' frequencies lie below the cutterhead modes: a quasi-static response that "
+                         "the mass hardly changes" if hi > 0 and (hi - lo) / hi < 0.1 else ""))
     return pd.DataFrame(rows)
 
 

@@ -28,7 +28,7 @@ Default layout (:func:`default_layout`)
   the start of the gauge zone;
 * ``gauge_cutters`` gauge cutters on a circular profile arc whose tilt increases linearly to
   ``gauge_tilt_max_deg``; the arc radius is chosen so that the spacing *along the profile* is S,
-  and the last gauge cutter is at ``diameter/2 - GAUGE_MARGIN``;
+  and the last gauge cutter is at ``diameter/2 - cutters.gauge_margin``;
 * phasing: the cutters, ordered by radius, go round-robin onto ``arms`` spiral arms at
   ``2*pi*a/arms``; each round advances the arms by ``2*pi/n_rounds``, so that the arms make one
   full turn from the center to the gauge. Successive tracks are ``2*pi/arms`` apart and the
@@ -54,10 +54,8 @@ from tbmdyn.machine.schema import Cutterhead, Cutters
 
 KINDS = ("center", "face", "gauge")
 
-GAUGE_MARGIN = 0.02
-"""[assumed] m, the last gauge cutter's track radius is ``diameter/2 - GAUGE_MARGIN``.
-
-Schema candidate: ``loads.cutters.gauge_margin``."""
+GAUGE_MARGIN = Cutters.model_fields["gauge_margin"].default
+"""Default of ``loads.cutters.gauge_margin`` (m): the last gauge track is at ``diameter/2 - margin``."""
 
 CENTER_KIND_FRACTION = 0.2
 """[assumed] a CSV cutter without ``kind`` and without tilt is a center cutter when
@@ -157,7 +155,7 @@ def default_layout(cutterhead: Cutterhead | None = None, cutters: Cutters | None
     beta_max = math.radians(cutters.gauge_tilt_max_deg)
 
     r_center = (np.arange(n_c) + 0.75) * s
-    r_last = head_r - GAUGE_MARGIN
+    r_last = head_r - cutters.gauge_margin
     if n_g > 0 and beta_max > 0:
         beta = beta_max * np.arange(1, n_g + 1) / n_g
         rho = s * n_g / beta_max  # profile arc radius: spacing along the arc = rho*dbeta = S

@@ -249,6 +249,8 @@ class Cutters(Section):
     arms: int = param(4, "[assumed]", "spiral arms of the face layout (cutter phasing)", ge=1)
     gauge_tilt_max_deg: float = param(60.0, "[assumed]", "tilt of the outermost gauge cutter", ge=0,
                                       lt=90)
+    gauge_margin: Length = param(0.02, "[assumed]",
+                                 "gap between the outermost gauge cutter's track and the cutterhead radius", ge=0)
 
 
 class Geology(Section):
