@@ -11,6 +11,6 @@ Layers, from the inside out (dependencies point one way, inwards):
 
 __version__ = "0.1.0"
 
-from tbmdyn.errors import InputError  # noqa: E402
+from tbmdyn.errors import InputError
 
 __all__ = ["InputError", "__version__"]
