@@ -7,11 +7,15 @@ exactly as a spring ``k_e`` and dashpot ``c_e`` from each motor to ground; ``T_m
 mean load torque, so the rigid rotation does not drift. Rotational DOFs are vibration angles
 relative to the rigid rotation at the set speed.
 
-Results hold the total displacement ``x_s + y`` (m, rad) at the output steps.
+Results hold the total displacement ``x_s + y`` (m, rad) at the output steps. Machines with the
+same loads (:func:`load_signature`: e.g. the points of a sweep over masses or stiffnesses) can be
+integrated together by :func:`simulate_models`: the loads are generated once, the motions advance
+in one batched kernel, and the results equal separate :func:`simulate_model` runs bitwise.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from tbmdyn.analysis.forcing import generalized_load
-from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate
+from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch
 from tbmdyn.errors import InputError
 from tbmdyn.model.tbm import TBMModel
 
@@ -236,22 +240,132 @@ def check_step(tbm: TBMModel, dt: float, *, force_dt: bool = False) -> None:
                          f"({STEPS_PER_MESH_PERIOD} steps per period) or --force-dt", key="solver.dt")
 
 
+LOAD_CUTTERHEAD_FIELDS = ("diameter", "split_count", "split_azimuths_deg", "split_radius")
+"""The cutterhead fields the load generator (:mod:`tbmdyn.excitation`) reads: the cutter layout,
+the face zones' extent and the split sectors. The masses and link stiffnesses do not enter."""
+
+
+def load_signature(tbm: TBMModel, seed: int | None = None) -> dict[str, Any]:
+    """What the time-domain loads of ``tbm`` and a shared integration depend on, as plain data
+    (JSON-serializable; ``seed``, if given, replaces the machine's load seed).
+
+    Two machines with equal signatures have bitwise the same cutting loads on the same DOFs, so
+    :func:`simulate_models` can integrate them together: the ``loads`` section (the seed
+    included), the ``operation`` section, the cutterhead fields of :data:`LOAD_CUTTERHEAD_FIELDS`,
+    the DOF labels, and the solver's Newmark ``beta`` and ``gamma`` (one set of integration
+    constants per batch). Everything else (masses, stiffnesses, damping, the drive and its
+    meshes, ``solver.start``) may differ.
+    """
+    machine = _with_seed(tbm, seed).machine
+    sig: dict[str, Any] = {"loads": machine.loads.model_dump(mode="json"),
+                           "operation": machine.operation.model_dump(mode="json")}
+    sig.update({f"cutterhead.{f}": getattr(machine.cutterhead, f) for f in LOAD_CUTTERHEAD_FIELDS})
+    sig.update({"dofs": list(tbm.dofs), "solver.beta": machine.solver.beta, "solver.gamma": machine.solver.gamma})
+    return sig
+
+
+def _with_seed(tbm: TBMModel, seed: int | None) -> TBMModel:
+    if seed is None:
+        return tbm
+    machine = tbm.machine.model_copy(deep=True)
+    machine.loads.seed = int(seed)
+    return dataclasses.replace(tbm, machine=machine)
+
+
 def simulate_model(tbm: TBMModel, *, duration: float, dt: float, seed: int | None = None,
                    output_every: int = 1, save_forces: bool = False, force_dt: bool = False,
                    on_progress: Callable[[int, int], None] | None = None,
                    chunk_steps: int = 65536) -> ResponseResult:
     """Integrate the compiled machine ``tbm`` through its loads for ``duration`` seconds."""
+    return _simulate([tbm], duration=duration, dt=dt, seed=seed, output_every=output_every,
+                     save_forces=save_forces, force_dt=force_dt, on_progress=on_progress,
+                     chunk_steps=chunk_steps)[0]
+
+
+def simulate_models(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int | None = None,
+                    output_every: int = 1, save_forces: bool = False, force_dt: bool = False,
+                    on_progress: Callable[[int, int], None] | None = None,
+                    chunk_steps: int = 65536) -> list[ResponseResult]:
+    """:func:`simulate_model` for several machines with the same loads, integrated together.
+
+    The machines must have equal :func:`load_signature` (after ``seed``, if given, replaces each
+    machine's load seed): they may differ in masses, stiffnesses, damping and drive, not in what
+    makes the loads. The loads are generated once, every machine's motion is integrated in one
+    batched kernel (:func:`tbmdyn.analysis.newmark.integrate_batch`), and the results equal
+    separate :func:`simulate_model` calls bitwise. A failure of one machine (non-finite
+    response) fails the call, naming the machine by its index.
+
+    Raises:
+        ValueError: no machines, or machines whose loads differ (the differing items named).
+        InputError: as :func:`simulate_model`.
+    """
+    tbms = list(tbms)
+    if not tbms:
+        raise ValueError("simulate_models: needs at least one machine")
+    ref = load_signature(tbms[0], seed)
+    for i, t in enumerate(tbms[1:], start=1):
+        sig = load_signature(t, seed)
+        differ = [k for k in ref if sig[k] != ref[k]]
+        if differ:
+            raise ValueError(f"simulate_models: machine {i} does not have the loads of machine 0 (differs in "
+                             f"{', '.join(differ)}); run it with simulate_model")
+    return _simulate(tbms, duration=duration, dt=dt, seed=seed, output_every=output_every,
+                     save_forces=save_forces, force_dt=force_dt, on_progress=on_progress,
+                     chunk_steps=chunk_steps)
+
+
+@dataclass
+class _Run:
+    """One machine's part of a simulation: its speed loops, static state and mesh variation."""
+
+    tbm: TBMModel
+    control: DriveControl
+    motor_u: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    f_static: np.ndarray
+    x_s: np.ndarray
+    mesh: MeshVariation | None
+    y0: np.ndarray
+
+    @classmethod
+    def setup(cls, tbm: TBMModel, mean_loads: Any) -> _Run:
+        machine = tbm.machine
+        n = len(tbm.dofs)
+        mean_f = generalized_load(tbm, mean_loads)[0]
+        motors = motor_indices(tbm)
+        d = tbm.derived
+        control = DriveControl(d.speed_loop_stiffness, d.speed_loop_damping, balancing_torque(tbm, mean_f), motors)
+        motor_u = np.zeros(n)
+        motor_u[list(motors)] = control.mean_torque
+        C, K = controlled_matrices(tbm, control)
+        f_static = mean_f + motor_u
+        x_s = np.linalg.solve(K, f_static)
+        mesh = None
+        if machine.drive.mesh_model == "time-varying" and len(tbm.mesh_links):
+            mesh = MeshVariation.rectangular(
+                tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=d.mesh_frequency_hz,
+                contact_ratio=machine.drive.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
+                phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s,
+                te_amplitude=machine.drive.transmission_error)
+        y0 = np.zeros(n) if machine.solver.start == "static" else -x_s
+        return cls(tbm, control, motor_u, C, K, f_static, x_s, mesh, y0)
+
+
+def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int | None, output_every: int,
+              save_forces: bool, force_dt: bool, on_progress: Callable[[int, int], None] | None,
+              chunk_steps: int) -> list[ResponseResult]:
+    """Simulate machines whose loads are the same (checked by the callers): one load stream."""
     from tbmdyn.excitation.loads import make_loads
 
-    machine = tbm.machine
-    solver = machine.solver
-    check_step(tbm, dt, force_dt=force_dt)
+    for tbm in tbms:
+        check_step(tbm, dt, force_dt=force_dt)
     if not duration > 0:
         raise InputError(f"duration must be > 0, got {duration:g}", key="solver.duration")
     if output_every < 1:
         raise InputError("must be >= 1", key="--output-every")
     n_steps = round(duration / dt)
-    n = len(tbm.dofs)
+    n = len(tbms[0].dofs)
     n_out = n_steps // output_every + 1
     arrays = 3 if save_forces else 2
     need = n_out * n * 8 * arrays
@@ -260,62 +374,71 @@ def simulate_model(tbm: TBMModel, *, duration: float, dt: float, seed: int | Non
                          f"(limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): decimate with "
                          f"--output-every (e.g. {math.ceil(need / MAX_OUTPUT_BYTES) * output_every})",
                          key="--output-every")
-    if seed is not None:
-        machine = machine.model_copy(deep=True)
-        machine.loads.seed = int(seed)
-    loads = make_loads(machine)
-    mean_f = generalized_load(tbm, loads.mean_loads())[0]
-    motors = motor_indices(tbm)
-    d = tbm.derived
-    control = DriveControl(d.speed_loop_stiffness, d.speed_loop_damping, balancing_torque(tbm, mean_f), motors)
-    motor_u = np.zeros(n)
-    motor_u[list(motors)] = control.mean_torque
-    C, K = controlled_matrices(tbm, control)
-    f_static = mean_f + motor_u
-    x_s = np.linalg.solve(K, f_static)
-
-    mesh = None
-    if machine.drive.mesh_model == "time-varying" and len(tbm.mesh_links):
-        mesh = MeshVariation.rectangular(
-            tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=d.mesh_frequency_hz,
-            contact_ratio=machine.drive.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
-            phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s,
-            te_amplitude=machine.drive.transmission_error)
+    tbms = [_with_seed(t, seed) for t in tbms]
+    loads = make_loads(tbms[0].machine)
+    mean_loads = loads.mean_loads()
+    runs = [_Run.setup(t, mean_loads) for t in tbms]
+    # one force for all when the per-machine constant terms agree, else one set of rows each
+    shared = all(np.array_equal(r.motor_u, runs[0].motor_u) and np.array_equal(r.f_static, runs[0].f_static)
+                 for r in runs)
 
     keep_loads = np.empty((n_out, 6))
-    keep_force = np.empty((n_out, n)) if save_forces else None
+    keep_force = [np.empty((n_out, n)) for _ in runs] if save_forces else None
 
     def force(i_start: int, i_stop: int) -> np.ndarray:
         t = np.arange(i_start, i_stop) * dt
         bl = loads.body_loads(t)
-        f = generalized_load(tbm, bl)
-        f += motor_u
+        g = generalized_load(tbms[0], bl)
         rows = np.arange(i_start, i_stop)
         kept = rows % output_every == 0
         out_rows = rows[kept] // output_every
         keep_loads[out_rows] = bl.resultants[kept]
+        if shared:
+            g += runs[0].motor_u
+            rows_of = [g] * len(runs)
+        else:
+            rows_of = [g + r.motor_u for r in runs]
         if keep_force is not None:
-            keep_force[out_rows] = f[kept]
-        f -= f_static
-        return f
+            for b, f in enumerate(rows_of):
+                keep_force[b][out_rows] = f[kept]
+        if shared:
+            g -= runs[0].f_static
+            return g
+        for f, r in zip(rows_of, runs, strict=True):
+            f -= r.f_static
+        return np.stack(rows_of)
 
-    y0 = np.zeros(n) if solver.start == "static" else -x_s
+    mach = [r.tbm.machine for r in runs]
+    solver = mach[0].solver
     try:
-        res = integrate(tbm.matrices.M, C, K, force, dt, n_steps, mesh=mesh, beta=solver.beta,
-                        gamma=solver.gamma, x0=y0, v0=np.zeros(n), output_every=output_every,
-                        chunk_steps=chunk_steps, on_chunk=on_progress)
+        if len(runs) == 1:
+            r = runs[0]
+            res = [integrate(r.tbm.matrices.M, r.C, r.K, force, dt, n_steps, mesh=r.mesh, beta=solver.beta,
+                             gamma=solver.gamma, x0=r.y0, v0=np.zeros(n), output_every=output_every,
+                             chunk_steps=chunk_steps, on_chunk=on_progress)]
+        else:
+            res = integrate_batch([(r.tbm.matrices.M, r.C, r.K, r.mesh, r.y0, np.zeros(n)) for r in runs], force,
+                                  dt, n_steps, beta=solver.beta, gamma=solver.gamma, output_every=output_every,
+                                  chunk_steps=chunk_steps, on_chunk=on_progress)
     except NonFiniteResponse as exc:
-        raise InputError(f"the response became non-finite at {tbm.dofs[exc.dof_index]} at t = {exc.time:.6g} s "
+        which = "" if exc.system is None else f"machine {exc.system}: "
+        dofs = tbms[exc.system or 0].dofs
+        raise InputError(f"{which}the response became non-finite at {dofs[exc.dof_index]} at t = {exc.time:.6g} s "
                          "(unstable parameters or step)", key="solver") from None
     except ValueError as exc:
         raise InputError(str(exc), key="solver") from None
     from tbmdyn import __version__
     from tbmdyn.machine.describe import commented_toml
 
-    attrs = {"config_toml": commented_toml(machine), "seed": int(machine.loads.seed),
-             "tbmdyn_version": __version__, "dt": dt, "output_every": output_every,
-             "beta": solver.beta, "gamma": solver.gamma, "start": solver.start,
-             "mesh_model": machine.drive.mesh_model, "speed_rpm": machine.operation.speed_rpm,
-             "motor_mean_torque_nm": control.mean_torque, "factorizations": res.factorizations}
-    return ResponseResult(time=res.time, dofs=tuple(tbm.dofs), displacement=res.displacement + x_s,
-                          velocity=res.velocity, loads=keep_loads, static=x_s, force=keep_force, attrs=attrs)
+    out = []
+    for b, (r, rb) in enumerate(zip(runs, res, strict=True)):
+        machine = r.tbm.machine
+        attrs = {"config_toml": commented_toml(machine), "seed": int(machine.loads.seed),
+                 "tbmdyn_version": __version__, "dt": dt, "output_every": output_every,
+                 "beta": solver.beta, "gamma": solver.gamma, "start": machine.solver.start,
+                 "mesh_model": machine.drive.mesh_model, "speed_rpm": machine.operation.speed_rpm,
+                 "motor_mean_torque_nm": r.control.mean_torque, "factorizations": rb.factorizations}
+        out.append(ResponseResult(time=rb.time, dofs=tuple(r.tbm.dofs), displacement=rb.displacement + r.x_s,
+                                  velocity=rb.velocity, loads=keep_loads if b == 0 else keep_loads.copy(),
+                                  static=r.x_s, force=None if keep_force is None else keep_force[b], attrs=attrs))
+    return out

@@ -39,9 +39,12 @@ Execution
 ---------
 Default: this machine's cores, in worker processes (:class:`concurrent.futures.ProcessPoolExecutor`,
 ``fork`` start method where available, ``--jobs N`` of them; ``--jobs 1`` runs in the calling
-process). ``--workers N`` starts a local Dask cluster of N single-threaded worker
-processes; ``--scheduler ADDRESS`` (or a scheduler JSON file) uses an existing Dask cluster. Each
-case carries its whole machine (SI values), so remote workers need no shared files.
+process, where up to 8 pending cases that differ only in what does not make the loads (masses,
+stiffnesses, damping, drive) and share seed, duration and step - so only with ``seed_mode="common"``
+- are integrated together by :func:`evaluate_cases` (should such a batch fail, its cases run one by
+one). ``--workers N`` starts a local Dask cluster of N single-threaded worker processes;
+``--scheduler ADDRESS`` (or a scheduler JSON file) uses an existing Dask cluster. Each case carries
+its whole machine (SI values), so remote workers need no shared files.
 
 Each case is seeded by :func:`case_seed`: 31 bits of SHA-256 of the base seed and the case's
 sorted ``PATH=VALUE`` text, so a result does not depend on where or in which order it ran
@@ -67,6 +70,7 @@ sweeps from writing it at once.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import copy
 import csv
@@ -103,6 +107,7 @@ __all__ = [
     "case_machine",
     "case_seed",
     "evaluate_case",
+    "evaluate_cases",
     "grid_cases",
     "parse_metric",
     "parse_metrics",
@@ -117,6 +122,9 @@ CUTTERHEAD_TOTAL_MASS = 64_000.0
 
 DEFAULT_METRICS = ("radial-rms:center", "rms:center.rz", "p2p:center.z")
 DEFAULT_TRANSIENT = 1.0
+BATCH_CASES = 8
+"""With ``--jobs 1``, up to this many pending cases whose machines have the same loads (and seed,
+duration and step) are integrated together (:func:`tbmdyn.analysis.response.simulate_models`)."""
 EXIT_AFTER_ENV = "TBMDYN_SWEEP_EXIT_AFTER"
 """Testing hook: the sweep process ``os._exit(3)``-s right after storing this many cases (a crash)."""
 
@@ -394,6 +402,21 @@ def metrics_from_response(response: Any, metrics: Sequence[Metric], *, transient
     return out
 
 
+def _modal_values(machine: Machine, metrics: Sequence[Metric]) -> dict[str, float]:
+    """The ``freq:`` metrics of ``metrics`` from :func:`tbmdyn.api.modal`."""
+    from tbmdyn import api
+
+    out: dict[str, float] = {}
+    modal_metrics = [m for m in metrics if m.modal]
+    if modal_metrics:
+        freqs = np.asarray(api.modal(machine).frequencies_hz)
+        for m in modal_metrics:
+            if m.mode > len(freqs):
+                raise CaseError(f"{m.text}: mode {m.mode} does not exist (the model has {len(freqs)} modes)")
+            out[m.text] = float(freqs[m.mode - 1])
+    return out
+
+
 def evaluate_case(machine: Machine, metrics: Sequence[Metric | str], *, transient: float = DEFAULT_TRANSIENT,
                   seed: int | None = None, duration: float | None = None,
                   dt: float | None = None) -> dict[str, float]:
@@ -406,21 +429,42 @@ def evaluate_case(machine: Machine, metrics: Sequence[Metric | str], *, transien
     from tbmdyn import api
 
     metrics = parse_metrics(metrics)
-    out: dict[str, float] = {}
-    modal_metrics = [m for m in metrics if m.modal]
-    if modal_metrics:
-        freqs = np.asarray(api.modal(machine).frequencies_hz)
-        for m in modal_metrics:
-            if m.mode > len(freqs):
-                raise CaseError(f"{m.text}: mode {m.mode} does not exist (the model has {len(freqs)} modes)")
-            out[m.text] = float(freqs[m.mode - 1])
-    if len(modal_metrics) < len(metrics):
+    out = _modal_values(machine, metrics)
+    if len(out) < len(metrics):
         simulate = getattr(api, "simulate", None)
         if simulate is None:
             raise CaseError("time-response metrics need tbmdyn.api.simulate, which this build lacks")
         response = simulate(machine, duration=duration, dt=dt, seed=seed)
         out.update(metrics_from_response(response, metrics, transient=transient))
     return {m.text: out[m.text] for m in metrics}
+
+
+def evaluate_cases(machines: Sequence[Machine], metrics: Sequence[Metric | str], *,
+                   transient: float = DEFAULT_TRANSIENT, seed: int | None = None, duration: float | None = None,
+                   dt: float | None = None, tbms: Sequence[Any] | None = None) -> list[dict[str, float]]:
+    """:func:`evaluate_case` for each of ``machines``, their time responses integrated together.
+
+    The machines must have the same loads (:func:`tbmdyn.analysis.response.load_signature`) and
+    the same resolved duration, step and output decimation; ``tbms`` are their compiled models
+    if already built. The values equal :func:`evaluate_case`'s. Raises what it raises, and
+    ValueError for machines that cannot share a run.
+    """
+    from tbmdyn import api
+    from tbmdyn.analysis.response import simulate_models
+
+    metrics = parse_metrics(metrics)
+    outs = [_modal_values(machine, metrics) for machine in machines]
+    if any(not m.modal for m in metrics):
+        runs = {(s.duration if duration is None else duration, s.dt if dt is None else dt, s.output_every)
+                for s in (machine.solver for machine in machines)}
+        if len(runs) != 1:
+            raise ValueError(f"evaluate_cases: the machines differ in duration, dt or output_every: {sorted(runs)}")
+        (run_duration, run_dt, output_every), = runs
+        models = list(tbms) if tbms is not None else [api.build(machine) for machine in machines]
+        responses = simulate_models(models, duration=run_duration, dt=run_dt, seed=seed, output_every=output_every)
+        for out, response in zip(outs, responses, strict=True):
+            out.update(metrics_from_response(response, metrics, transient=transient))
+    return [{m.text: out[m.text] for m in metrics} for out in outs]
 
 
 Evaluator = Callable[..., dict[str, float]]
@@ -755,9 +799,71 @@ def run_case_task(payload: dict[str, Any]) -> dict[str, Any]:
 # executors
 # ----------------------------------------------------------------------------------------------
 
+def _batches(payloads: Sequence[dict[str, Any]]) -> list[list[tuple[dict[str, Any], Any, Any]]]:
+    """The payloads in groups of up to :data:`BATCH_CASES` that :func:`evaluate_cases` can run
+    together (default evaluator, time metrics, same seed, duration, step and loads), each with its
+    machine and compiled model; the others alone (machine and model None). In payload order of
+    each group's first case."""
+    from tbmdyn import api
+    from tbmdyn.analysis.response import load_signature
+
+    def batchable(p: dict[str, Any]) -> bool:
+        return p.get("evaluator") is None and any(not parse_metric(m).modal for m in p["metrics"])
+
+    runs = [(p["seed"], p["duration"], p["dt"]) for p in payloads]
+    counts = collections.Counter(runs)
+    order: list[list[tuple[dict[str, Any], Any, Any]]] = []
+    open_groups: dict[str, list[tuple[dict[str, Any], Any, Any]]] = {}
+    for p, run in zip(payloads, runs, strict=True):
+        key = None
+        if batchable(p) and counts[run] > 1:
+            try:
+                machine = case_machine(p["base"], p["overrides"])
+                tbm = api.build(machine)
+                solver = machine.solver
+                key = json.dumps([load_signature(tbm, p["seed"]), solver.duration if run[1] is None else run[1],
+                                  solver.dt if run[2] is None else run[2], solver.output_every],
+                                 sort_keys=True, default=str)
+            except Exception:  # reported by the case's own run
+                key = None
+        if key is None:
+            order.append([(p, None, None)])
+            continue
+        group = open_groups.get(key)
+        if group is None or len(group) == BATCH_CASES:
+            group = open_groups[key] = []
+            order.append(group)
+        group.append((p, machine, tbm))
+    return order
+
+
+def _run_batch(group: list[tuple[dict[str, Any], Any, Any]]) -> Iterator[dict[str, Any]]:
+    """Results of a group of :func:`_batches` evaluated together; should that fail, each case alone
+    (so a failure is recorded against its own case). ``elapsed_s`` is the group's time shared out."""
+    t0 = time.perf_counter()
+    p0 = group[0][0]
+    try:
+        values = evaluate_cases([machine for _, machine, _ in group], p0["metrics"], transient=p0["transient"],
+                                seed=p0["seed"], duration=p0["duration"], dt=p0["dt"],
+                                tbms=[tbm for _, _, tbm in group])
+    except Exception:
+        for p, _, _ in group:
+            yield run_case_task(p)
+        return
+    elapsed = (time.perf_counter() - t0) / len(group)
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    for (p, _, _), vals in zip(group, values, strict=True):
+        yield {"index": p["index"], "key": p["key"], "status": "done", "error": "", "worker": worker,
+               "values": {k: float(v) for k, v in vals.items()}, "elapsed_s": elapsed}
+
+
 def _iter_serial(payloads: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
-    for p in payloads:
-        yield run_case_task(p)
+    """Run the cases in this process, batching those that share their loads (:func:`_batches`)."""
+    for group in _batches(payloads):
+        if len(group) == 1:
+            yield run_case_task(group[0][0])
+        else:
+            yield from _run_batch(group)
 
 
 def _mp_context():
