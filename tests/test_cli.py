@@ -11,6 +11,7 @@ import scipy.io
 import scipy.linalg as sla
 from typer.testing import CliRunner
 
+from helpers import one_line_error
 from tbmdyn.cli import app
 
 runner = CliRunner()
@@ -18,15 +19,6 @@ runner = CliRunner()
 
 def run(*args):
     return runner.invoke(app, [str(a) for a in args])
-
-
-def one_line_error(result, *needles):
-    assert result.exit_code == 2, result.output
-    err = result.stderr.strip()
-    assert "\n" not in err and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 @pytest.fixture(scope="module")
@@ -182,3 +174,130 @@ def test_real_process_exit_code(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "cutterhead.split_mass" in proc.stderr
     assert proc.stdout == ""
+
+
+# --- bad input found in review: each used to end in a traceback-style exit 1 or pass silently ---
+
+def test_output_that_is_a_directory(tmp_path):
+    (tmp_path / "m.npz").mkdir()
+    (tmp_path / "r.nc").mkdir()
+    (tmp_path / "init").mkdir()
+    one_line_error(run("matrices", "-o", tmp_path / "m.npz"), "m.npz", "is a directory")
+    one_line_error(run("init", "-o", tmp_path / "init", "--force"), "init", "is a directory")
+    one_line_error(run("simulate", "-o", tmp_path / "r.nc", "--duration", 0.01), "r.nc", "is a directory")
+    one_line_error(run("simulate", "-o", tmp_path / "ok.nc", "--duration", 0.01, "--summary-json", tmp_path / "init"),
+                   "--summary-json", "is a directory")
+    assert not (tmp_path / "ok.nc").exists()  # refused before the run
+
+
+def test_bearing_rollers_need_a_positive_thrust(tmp_path):
+    series = tmp_path / "zero.csv"
+    series.write_text("t,F_L,T_L,M_X,M_Y,F_X,F_Y\n0,0,0,0,0,0,0\n1,0,0,0,0,0,0\n")
+    one_line_error(run("modal", "--set", "loads.source=series", "--set", f"loads.series_file={series}",
+                       "--set", "ring.bearing_rollers.axial_rollers=100"), "ring.bearing_rollers", "thrust")
+
+
+def test_geology_zones_checked_with_the_machine():
+    one_line_error(run("modal", "--set", "loads.geology.zones=[]"), "--set", "loads.geology.zones", "at least 1")
+    one_line_error(run("modal", "--set", "loads.geology.zones=[{bottom=1, top=0}]"), "--set",
+                   "loads.geology.zones[0].top", "above")
+
+
+def test_count_without_its_azimuths_blames_the_set():
+    one_line_error(run("modal", "--set", "cutterhead.split_count=0"), "--set", "cutterhead.split_azimuths_deg",
+                   "split_count is 0")
+    one_line_error(run("modal", "--set", "drive.pinion_count=1"), "--set", "drive.pinion_azimuths_deg")
+
+
+@pytest.mark.parametrize("args", [
+    ("simulate", "-o", "{tmp}/r.nc", "--duration", "0.05"),
+    ("sweep", "-o", "{tmp}/s.nc", "--vary", "operation.speed_rpm=4,5", "--metric", "rms:center.z",
+     "--duration", "0.2", "--transient", "0.1", "-j", "1"),
+    ("study", "speed", "-o", "{tmp}/study", "--quick", "--replicates", "1", "-j", "1"),
+    ("optimize", "--parameter", "operation.speed_rpm", "--bounds", "4:5", "--metric", "rms:center.z",
+     "--duration", "0.2", "--transient", "0.1", "-j", "1"),
+])
+def test_negative_seed(tmp_path, args):
+    one_line_error(run(*[a.format(tmp=tmp_path) for a in args], "--seed", -1), "--seed", ">= 0")
+
+
+def test_negative_counts_and_times(tmp_path):
+    one_line_error(run("modal", "-n", -1), "-n", ">= 0")
+    one_line_error(run("modal", "--json", "-n", -1), "-n", ">= 0")
+    one_line_error(run("simulate", "-o", tmp_path / "r.nc", "--duration", 0.05, "--transient", -1), "--transient",
+                   ">= 0")
+    one_line_error(run("optimize", "--parameter", "operation.speed_rpm", "--bounds", "4:5", "--metric", "freq:2",
+                       "-j", 0), "--jobs", "at least 1")
+
+
+@pytest.mark.parametrize("sets", [
+    ["cutterhead.split_count=0", "cutterhead.split_azimuths_deg=[]"],
+    ["drive.pinion_count=1", "drive.pinion_azimuths_deg=[0]"],
+    ["propulsion.cylinder_count=0"],
+])
+def test_edge_case_machines_run(tmp_path, sets):
+    """No splits, a single pinion, no cylinders: one rigid mode (the drive rotation), a finite response."""
+    overrides = [a for s in sets for a in ("--set", s)]
+    result = run("modal", "--json", *overrides)
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["rigid_modes"] == [1] and doc["modes"][0]["class"] == "rigid body: drive rotation"
+    assert doc["frequencies_hz"][1] > 1.0
+    out = tmp_path / "r.nc"
+    result = run("simulate", "-o", out, "--duration", 0.2, *overrides)
+    assert result.exit_code == 0, result.output
+    import xarray as xr
+
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["dof"] == len(doc["dofs"]) and np.isfinite(ds["displacement"].values).all()
+
+
+def test_set_paths_are_relative_to_the_working_directory(tmp_path, monkeypatch):
+    """A file's relative paths are relative to the file; a --set path to where the command runs."""
+    from tbmdyn.excitation import default_layout
+    from tbmdyn.machine.loader import load_machine
+
+    default_layout().write_csv(tmp_path / "mine.csv")
+    (tmp_path / "conf").mkdir()
+    (tmp_path / "conf" / "theirs.csv").write_text((tmp_path / "mine.csv").read_text())
+    machine_file = write(tmp_path / "conf", '[loads.cutters]\nlayout = "theirs.csv"\n', "m.toml")
+    monkeypatch.chdir(tmp_path)
+    assert load_machine(machine_file).loads.cutters.layout == str(tmp_path / "conf" / "theirs.csv")
+    m = load_machine(machine_file, ["loads.cutters.layout=mine.csv", "loads.source=series",
+                                    "loads.series_file=loads.csv"])
+    assert m.loads.cutters.layout == "mine.csv" and m.loads.series_file == "loads.csv"
+
+
+def test_default_layout_in_any_case(tmp_path):
+    from tbmdyn.excitation import CutterLoads
+    from tbmdyn.machine.loader import load_machine
+
+    m = load_machine(write(tmp_path, '[loads.cutters]\nlayout = "Default"\n', "m.toml"))
+    assert len(CutterLoads(m).layout) == 52
+
+
+@pytest.mark.parametrize("setting", ["cutterhead.split_mass=inf", "operation.speed_rpm=inf", "solver.duration=inf",
+                                     "drive.mesh_stiffness=inf", "loads.geology.fluctuation_cov=inf",
+                                     "cutterhead.split_azimuths_deg=[0, 90, 180, inf]", 'cutterhead.diameter="inf m"'])
+def test_infinite_values_are_refused(setting):
+    one_line_error(run("modal", "--set", setting), "--set", setting.split("=")[0], "finite")
+
+
+def test_bad_step_with_output_rate(tmp_path):
+    one_line_error(run("simulate", "-o", tmp_path / "r.nc", "--dt", 0, "--output-rate", 10), "solver.dt", "> 0")
+    one_line_error(run("simulate", "-o", tmp_path / "r.nc", "--duration", "inf"), "duration", "finite")
+
+
+def test_zone_bounds_may_be_infinite():
+    from tbmdyn.excitation import CutterLoads
+    from tbmdyn.machine.loader import load_machine
+
+    m = load_machine(overrides=["loads.geology.zones=[{bottom=-inf, top=0, ucs=1.5e8}, {bottom=0, top=inf, ucs=6e7}]"])
+    assert np.isfinite(CutterLoads(m).mean_loads().resultants).all()
+    one_line_error(run("modal", "--set", "loads.geology.zones=[{bottom=nan, top=0}]"), "zones[0]")
+
+
+def test_study_of_a_machine_whose_loads_fail(tmp_path):
+    # every case used to fail in the workers, then the study ended as an internal error (exit 1)
+    one_line_error(run("study", "motor-shaft", "-o", tmp_path / "s", "--quick", "--replicates", 1, "-j", 1,
+                       "--set", "operation.advance_rate_m_per_h=1000"), "loads.cutters", "penetration")

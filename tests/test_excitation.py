@@ -485,3 +485,22 @@ def test_series_csv_errors_name_file_and_line(tmp_path, text, line, match):
         read_series_csv(path)
     msg = str(err.value)
     assert "bad_series.csv" in msg and f"line {line}" in msg
+
+
+def test_csv_repeated_column_is_an_error(tmp_path):
+    # the layout reader used to take the last of two same-named columns silently
+    path = tmp_path / "dup.csv"
+    path.write_text("radius_m,phase_deg,tilt_deg,radius_m\n1,0,0,2\n")
+    with pytest.raises(InputError, match="repeats column 'radius_m'") as err:
+        read_layout_csv(path)
+    assert "dup.csv" in str(err.value) and "line 1" in str(err.value)
+
+
+def test_csv_with_byte_order_mark(tmp_path):
+    # spreadsheet programs write UTF-8 CSV with a BOM: the first column must still be found
+    layout = tmp_path / "excel_layout.csv"
+    layout.write_text("\ufeffradius_m,phase_deg,tilt_deg\n1,0,0\n", encoding="utf-8")
+    assert read_layout_csv(layout).radius.tolist() == [1.0]
+    series = tmp_path / "excel_series.csv"
+    series.write_text("\ufefft,F_L,T_L,M_X,M_Y,F_X,F_Y\n0,1,2,3,4,5,6\n", encoding="utf-8")
+    assert read_series_csv(series)[1].tolist() == [[1, 2, 3, 4, 5, 6]]

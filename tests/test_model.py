@@ -96,3 +96,21 @@ def test_invalid_bodies_and_links_are_refused():
         Spring("s", -1.0, b="a")
     with pytest.raises(ValueError, match="unique"):
         Model([Body.rigid("a", 1.0, dofs=("x",))] * 2, [])
+
+
+def test_damping_ratio_of_an_unknown_group_is_refused():
+    # a misspelt group used to leave every link of the real group undamped, silently
+    bodies = [Body.rigid("a", 1.0, dofs=("x",))]
+    links = [Spring("g-a", 1e4, b="a", direction=(1, 0, 0))]
+    with pytest.raises(ValueError, match=r"'structual'.*structural"):
+        Model(bodies, links, {"structual": 0.02})
+    c = Model(bodies, links, {"structural": 0.02}).assemble().C
+    assert c[0, 0] == pytest.approx(2 * 0.02 * math.sqrt(1e4 * 1.0))
+
+
+def test_link_directions_must_be_unit_vectors():
+    # a non-unit direction used to scale the stiffness by its squared length, silently
+    with pytest.raises(ValueError, match="unit vector"):
+        Spring("s", 1e4, b="a", direction=(1, 1, 0))
+    with pytest.raises(ValueError, match="unit vector"):
+        TorsionSpring("t", 1e4, b="a", axis=(0, 0, 2))

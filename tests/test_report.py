@@ -364,3 +364,20 @@ def test_copying_the_folder_keeps_it_working(report_dir: Path, tmp_path: Path) -
     text = (copy / "index.html").read_text(encoding="utf-8")
     for ref in re.findall(r'src="([^"]+)"', text):
         assert (copy / ref).is_file()
+
+
+def test_a_study_that_does_not_apply_leaves_the_others(tmp_path: Path, monkeypatch, modal_report) -> None:
+    # e.g. the mass-ratio study on a machine without four splits: it used to abort the whole report
+    studies = pytest.importorskip("tbmdyn.analysis.studies")
+    from tbmdyn.errors import InputError
+
+    def fake(name, machine, out_dir):
+        if name == "mass-ratio":
+            raise InputError("needs the four-split cutterhead", source="study", key="cutterhead.split_count")
+        return pd.DataFrame({"a": [1.0]})
+
+    monkeypatch.setattr(studies, "run_study", fake)
+    warnings: list[str] = []
+    text, status = rpt._studies_section(rpt._Page(tmp_path), modal_report.tbm.machine, warnings)
+    assert status == "partial" and len(warnings) == 1 and "four-split" in warnings[0]
+    assert "four-split" in text and text.count('class="scroll"') == len(rpt.STUDY_NAMES) - 1

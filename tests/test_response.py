@@ -8,6 +8,7 @@ import scipy.signal
 import xarray as xr
 from typer.testing import CliRunner
 
+from helpers import one_line_error
 from tbmdyn import api
 from tbmdyn.analysis.response import speed_loop_matrices
 from tbmdyn.cli import app
@@ -118,14 +119,6 @@ def test_summary_statistics_by_hand():
     assert body.loc[("center", "z"), "rms"] == pytest.approx(np.std(x) * 1e3)
     spec = res.spectrum("center.z", transient=0.05)
     assert spec.index[0] == 0 and (spec >= 0).all()
-
-
-def one_line_error(result, *needles):
-    assert result.exit_code == 2, result.output
-    err = result.stderr.strip()
-    assert "\n" not in err and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in err, err
 
 
 def test_bad_time_inputs(tmp_path):

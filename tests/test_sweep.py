@@ -13,6 +13,7 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+from helpers import one_line_error
 from tbmdyn import api
 from tbmdyn.analysis import sweep as sw
 from tbmdyn.cli import app
@@ -28,15 +29,6 @@ MODAL = ["freq:2", "freq:9", "freq:20"]
 @pytest.fixture(scope="module")
 def machine():
     return load_machine()
-
-
-def one_line_error(result, *needles):
-    assert result.exit_code == 2, result.output
-    err = result.stderr.strip()
-    assert "\n" not in err and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 # ---------------------------------------------------------------------------------------------

@@ -201,3 +201,15 @@ def test_stiffness_sensitivity_matches_finite_difference():
         analytic = sens[cols].sum(axis=1).to_numpy()
         for k in (1, 8, 9, 20):  # elastic modes away from near-repeated clusters' mixing
             assert analytic[k] == pytest.approx(fd[k], rel=1e-3, abs=1e-6 * modes.frequencies_hz[k])
+
+
+def test_operating_speed_warned_by_a_band_reaching_into_the_range():
+    """A critical speed just outside the checked range still has a band over the operating speed."""
+    wide = api.modal(load_machine(overrides=["operation.speed_rpm=5.8"])).campbell
+    warned = {(c.mode, c.order) for c in wide.operating_point_warnings()}
+    outside = [c for c in wide.crossings if c.speed_rpm > 5.9 and (c.mode, c.order) in warned]
+    assert outside  # e.g. the gear mesh on mode 9 at 5.99 rpm, band 5.70-6.30 rpm
+    narrow = api.modal(load_machine(overrides=["operation.speed_rpm=5.8",
+                                               "operation.speed_range_rpm=[1, 5.9]"])).campbell
+    assert {(c.mode, c.order) for c in narrow.operating_point_warnings()} == warned
+    assert all(s <= 5.9 for s in narrow.speeds_to_avoid_rpm)

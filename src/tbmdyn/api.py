@@ -7,11 +7,13 @@ the static deflection under the mean cutterhead loads.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tbmdyn.errors import InputError, check_seed
 from tbmdyn.machine.loader import load_machine
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.tbm import TBMModel, build_tbm
@@ -116,6 +118,9 @@ def simulate(machine: Machine | TBMModel, *, duration: float | None = None, dt: 
     """
     from tbmdyn.analysis.response import simulate_model
 
+    check_seed(seed)
+    if duration is not None and not math.isfinite(duration):
+        raise InputError(f"duration must be a finite number of seconds, got {duration:g}", key="solver.duration")
     tbm = machine if isinstance(machine, TBMModel) else build(machine)
     solver = tbm.machine.solver
     return simulate_model(tbm, duration=solver.duration if duration is None else duration,

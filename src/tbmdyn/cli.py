@@ -15,7 +15,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tbmdyn.errors import InputError
+from tbmdyn.errors import InputError, check_seed
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Coupled vibration of a hard-rock TBM host system.")
@@ -75,8 +75,9 @@ def init(output: Annotated[Path, typer.Option("--output", "-o", help="file to wr
          config: ConfigOpt = None, set_: SetOpt = None) -> None:
     """Write the machine (default: the built-in one) as an editable, commented TOML file."""
     from tbmdyn.machine.describe import commented_toml
-    from tbmdyn.output.files import write_text_atomic
+    from tbmdyn.output.files import check_output_file, write_text_atomic
 
+    check_output_file(output)
     if output.exists() and not force:
         raise InputError("file exists (use --force to overwrite)", source=str(output), key="--output")
     write_text_atomic(output, commented_toml(_machine(config, set_)))
@@ -114,6 +115,8 @@ def modal(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fals
     """Natural frequencies, mode classes, mesh/rotation frequencies and speeds to avoid."""
     from tbmdyn import api
 
+    if n is not None and n < 0:
+        raise InputError(f"must be >= 0, got {n}", key="-n")
     report = api.modal(_machine(config, set_))
     if as_json:
         sys.stdout.write(json.dumps(report.to_json_dict(n), indent=1) + "\n")
@@ -233,17 +236,24 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
              summary_json: Annotated[Path | None, typer.Option(help="write the summary as JSON")] = None) -> None:
     """Newmark time response through the machine's loads; prints a per-body summary."""
     from tbmdyn import api
+    from tbmdyn.output.files import check_output_file
 
     machine = _machine(config, set_)
+    check_seed(seed)
+    if transient is not None and not transient >= 0:
+        raise InputError(f"must be >= 0, got {transient:g}", key="--transient")
     dt_used = machine.solver.dt if dt is None else dt
     if output_rate is not None:
-        if output_rate <= 0:
+        if not output_rate > 0:
             raise InputError("must be > 0", key="--output-rate")
+        if not dt_used > 0:
+            raise InputError(f"dt must be > 0, got {dt_used:g}", key="solver.dt")
         output_every = max(1, round(1.0 / (output_rate * dt_used)))
     if output.suffix.lower() not in (".nc", ".nc4", ".netcdf"):
         raise InputError("expected a NetCDF file name ending in .nc", source=str(output), key="--output")
-    if not output.resolve().parent.is_dir():
-        raise InputError("directory does not exist", source=str(output), key="--output")
+    check_output_file(output)
+    if summary_json is not None:
+        check_output_file(summary_json, key="--summary-json")
     tbm = api.build(machine)
     with _Progress("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
@@ -338,6 +348,7 @@ def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a 
     from tbmdyn.analysis import sweep as sw
 
     machine = _machine(config, set_)
+    check_seed(seed)
     metrics = sw.parse_metrics(metric)
     case_list = sw.build_cases(machine, vary or [], cases)
     result = sw.run_sweep(machine, case_list, metrics, output, transient=transient, duration=duration, dt=dt,

@@ -1,4 +1,5 @@
-"""Errors that the command line turns into a one-line message and exit status 2."""
+"""Errors that the command line turns into a one-line message and exit status 2, and the
+checks of command-line values that every layer shares."""
 
 from __future__ import annotations
 
@@ -24,3 +25,9 @@ class InputError(ValueError):
     def with_source(self, source: str) -> InputError:
         """Return a copy that names ``source`` when none is set yet."""
         return InputError(self.reason, source=self.source or source, key=self.key)
+
+
+def check_seed(seed: int | None, key: str = "--seed") -> None:
+    """A random seed must be ``None`` (the machine's ``loads.seed``) or a non-negative integer."""
+    if seed is not None and not seed >= 0:
+        raise InputError(f"must be >= 0, got {seed}", key=key)

@@ -6,10 +6,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tbmdyn.model.tbm import TBMModel
-
-CENTER_DOFS = ("x", "y", "z", "rx", "ry", "rz")
-SPLIT_DOFS = ("tau", "mu", "z")
+from tbmdyn.model.tbm import CENTER_DOFS, SPLIT_DOFS, TBMModel
 
 
 class BodyLoadsLike(Protocol):

@@ -41,7 +41,7 @@ from tbmdyn.analysis.sweep import (
     make_case,
     parse_metric,
 )
-from tbmdyn.errors import InputError
+from tbmdyn.errors import InputError, check_seed
 from tbmdyn.machine.schema import Machine
 
 __all__ = ["PAPER_OPTIMA", "OptimizeResult", "optimize", "parse_bounds"]
@@ -216,6 +216,9 @@ def optimize(machine: Machine, parameter: str, bounds: tuple[float, float] | str
         raise InputError("must be >= 0", source="--repeats" if repeats < 0 else "--refits")
     if maxiter < 1:
         raise InputError("must be >= 1", source="--maxiter")
+    if jobs is not None and jobs < 1:
+        raise InputError(f"needs at least 1, got {jobs}", source="--jobs")
+    check_seed(seed)
     tol = float((hi - lo) * 1e-3 if xatol is None else xatol)
     if not tol > 0:
         raise InputError("must be > 0", source="--xatol")

@@ -74,6 +74,8 @@ class CampbellResult:
     frequencies_hz: np.ndarray
     crossings: tuple[Crossing, ...]
     operating_speed_rpm: float
+    all_crossings: tuple[Crossing, ...] = ()
+    """Crossings at any speed (``crossings`` keeps those inside the range); empty: ``crossings``."""
 
     @property
     def speeds_to_avoid_rpm(self) -> list[float]:
@@ -81,9 +83,10 @@ class CampbellResult:
         return sorted({round(c.speed_rpm, 2) for c in self.crossings})
 
     def operating_point_warnings(self) -> list[Crossing]:
-        """Crossings whose avoidance band contains the operating speed."""
+        """Crossings whose avoidance band contains the operating speed (also a crossing just
+        outside the speed range whose band reaches over it)."""
         n = self.operating_speed_rpm
-        return [c for c in self.crossings if c.band_rpm[0] <= n <= c.band_rpm[1]]
+        return [c for c in self.all_crossings or self.crossings if c.band_rpm[0] <= n <= c.band_rpm[1]]
 
     def to_frame(self) -> pd.DataFrame:
         return pd.DataFrame(
@@ -111,9 +114,9 @@ def campbell(machine: Machine, frequencies_hz: np.ndarray, rigid: np.ndarray) ->
         for order in orders:
             speed = 60.0 * f / order.multiple
             band = (speed / (1 + margin), speed / (1 - margin))
-            if lo <= speed <= hi:
-                crossings.append(Crossing(float(speed), order.name, order.multiple, k + 1, float(f),
-                                          (float(band[0]), float(band[1]))))
+            crossings.append(Crossing(float(speed), order.name, order.multiple, k + 1, float(f),
+                                      (float(band[0]), float(band[1]))))
     crossings.sort(key=lambda c: c.speed_rpm)
-    return CampbellResult((lo, hi), margin, tuple(orders), np.asarray(frequencies_hz), tuple(crossings),
-                          machine.operation.speed_rpm)
+    in_range = tuple(c for c in crossings if lo <= c.speed_rpm <= hi)
+    return CampbellResult((lo, hi), margin, tuple(orders), np.asarray(frequencies_hz), in_range,
+                          machine.operation.speed_rpm, tuple(crossings))

@@ -31,7 +31,6 @@ uncertainty (error bars, and the ``spread`` column of the findings).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,7 +46,7 @@ from tbmdyn.analysis.sweep import (
     run_sweep,
     toml_value,
 )
-from tbmdyn.errors import InputError
+from tbmdyn.errors import InputError, check_seed
 from tbmdyn.machine.schema import PAPER_PINION_AZIMUTHS_DEG, Machine
 
 __all__ = [
@@ -351,10 +350,15 @@ def _palette() -> dict[str, str]:
     return OKABE_ITO
 
 
+def _mean_std(summary: pd.DataFrame, metric: str, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """A metric's mean and its spread over load seeds (0 with one seed), times ``scale``."""
+    return (summary["mean"][metric].to_numpy(float) * scale,
+            summary["std"][metric].fillna(0.0).to_numpy(float) * scale)
+
+
 def _errorbar(ax, x, summary: pd.DataFrame, metric: str, scale: float, label: str, color: str,
               marker: str = "o", ls: str = "-") -> None:
-    y = summary["mean"][metric].to_numpy(float) * scale
-    e = summary["std"][metric].fillna(0.0).to_numpy(float) * scale
+    y, e = _mean_std(summary, metric, scale)
     ax.errorbar(x, y, yerr=e, color=color, marker=marker, ms=3.5, lw=1.1, ls=ls, capsize=2, label=label)
 
 
@@ -366,30 +370,31 @@ def _figure(nrows: int = 1, ncols: int = 2, size: tuple[float, float] = (10.0, 3
     return fig, axes.ravel()
 
 
+def _mass_panel(ax, x: np.ndarray, rows: np.ndarray, summary: pd.DataFrame, body: str,
+                colors: tuple[str, str], optimum: tuple[float, str, str]) -> None:
+    """Amplitude (half p-p) and RMS of ``body``'s axial displacement against ``x``; Table 5 rows ringed."""
+    _errorbar(ax, x, summary, f"p2p:{body}.z", 0.5e3, "amplitude (half p-p), axial", colors[0])
+    _errorbar(ax, x, summary, f"rms:{body}.z", 1e3, "RMS, axial", colors[1], marker="s", ls="--")
+    ax.plot(x[rows], summary["mean"][f"p2p:{body}.z"].to_numpy()[rows] * 0.5e3, "o", mfc="none",
+            mec=_palette()["black"], ms=8, label="Table 5 rows")
+    at, label, color = optimum
+    ax.axvline(at, color=color, ls=":", lw=1.2, label=label)
+    ax.legend(loc="best")
+
+
 def _mass_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
     c = _palette()
     fig, (ax1, ax2) = _figure()
     pct = np.asarray(summary.index, float)
-    split_pct = (100.0 - pct) / 4
     table5 = np.isin(pct, [r[0] for r in TABLE5])
-    _errorbar(ax1, split_pct, summary, "p2p:split*.z", 0.5e3, "amplitude (half p-p), axial", c["blue"])
-    _errorbar(ax1, split_pct, summary, "rms:split*.z", 1e3, "RMS, axial", c["sky"], marker="s", ls="--")
-    ax1.plot(split_pct[table5], summary["mean"]["p2p:split*.z"].to_numpy()[table5] * 0.5e3, "o", mfc="none",
-             mec=c["black"], ms=8, label="Table 5 rows")
-    ax1.axvline(13.0, color=c["vermillion"], ls=":", lw=1.2, label="paper's optimum 13 %")
-    ax1.set_xlabel("mass of each split (% of the 64 000 kg cutterhead)")
-    ax1.set_ylabel("split displacement (mm)")
-    ax1.set_title("(a) splits (largest of four)")
-    _errorbar(ax2, pct, summary, "p2p:center.z", 0.5e3, "amplitude (half p-p), axial", c["vermillion"])
-    _errorbar(ax2, pct, summary, "rms:center.z", 1e3, "RMS, axial", c["orange"], marker="s", ls="--")
-    ax2.plot(pct[table5], summary["mean"]["p2p:center.z"].to_numpy()[table5] * 0.5e3, "o", mfc="none",
-             mec=c["black"], ms=8, label="Table 5 rows")
-    ax2.axvline(53.0, color=c["blue"], ls=":", lw=1.2, label="paper's optimum 53 %")
-    ax2.set_xlabel("center block mass (% of the 64 000 kg cutterhead)")
-    ax2.set_ylabel("center block displacement (mm)")
-    ax2.set_title("(b) center block")
-    for ax in (ax1, ax2):
-        ax.legend(loc="best")
+    _mass_panel(ax1, (100.0 - pct) / 4, table5, summary, "split*", (c["blue"], c["sky"]),
+                (13.0, "paper's optimum 13 %", c["vermillion"]))
+    ax1.set(xlabel="mass of each split (% of the 64 000 kg cutterhead)", ylabel="split displacement (mm)",
+            title="(a) splits (largest of four)")
+    _mass_panel(ax2, pct, table5, summary, "center", (c["vermillion"], c["orange"]),
+                (53.0, "paper's optimum 53 %", c["blue"]))
+    ax2.set(xlabel="center block mass (% of the 64 000 kg cutterhead)", ylabel="center block displacement (mm)",
+            title="(b) center block")
     fig.suptitle("Cutterhead mass ratio and vibration amplitude (counterpart of the paper's Fig. 11)")
     return fig
 
@@ -430,8 +435,7 @@ def _bars(ax, summary: pd.DataFrame, metrics: Sequence[tuple[str, str]], scale: 
     x = np.arange(len(summary.index))
     w = 0.8 / len(metrics)
     for i, (metric, name) in enumerate(metrics):
-        y = summary["mean"][metric].to_numpy(float) * scale
-        e = summary["std"][metric].fillna(0.0).to_numpy(float) * scale
+        y, e = _mean_std(summary, metric, scale)
         ax.bar(x + (i - (len(metrics) - 1) / 2) * w, y, w * 0.92, yerr=e, capsize=2, color=colors[i], label=name)
     ax.set_xticks(x, labels)
 
@@ -556,11 +560,14 @@ def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: flo
     seeds per case; ``quick``: fewer values (Table 5 rows only, speeds 1-7 rpm in 1 rpm steps
     plus the engineering speeds). Execution options as :func:`tbmdyn.analysis.sweep.run_sweep`.
     """
+    from tbmdyn import api
     from tbmdyn.output.files import ensure_writable_dir, write_text_atomic
 
     spec = _spec(name)
     if replicates < 1:
         raise InputError(f"needs at least 1, got {replicates}", source="--replicates")
+    check_seed(seed)
+    api.mean_load_vector(api.build(machine))  # a machine whose model or loads fail: exit 2 before any case
     out = ensure_writable_dir(out_dir)
     trans = DEFAULT_TRANSIENT if transient is None else float(transient)
     dur = duration
@@ -616,8 +623,3 @@ def run_studies(names: str | Sequence[str], machine: Machine, out_dir: str | Pat
             r.markdown() for r in results)
         write_text_atomic(Path(out_dir) / "findings.md", text, key="--output")
     return results
-
-
-def findings_json(results: Sequence[StudyResult]) -> str:
-    return json.dumps({r.name: r.findings.to_dict(orient="records") for r in results}, indent=1)
-

@@ -5,6 +5,7 @@
 * :mod:`~tbmdyn.excitation.geology` - face zones by elevation, log-normal OU force fluctuation;
 * :mod:`~tbmdyn.excitation.loads`   - generalized loads on the center block and splits,
   the paper's resultants, and the measured-series alternative.
+* :mod:`~tbmdyn.excitation.csvtable` - the CSV reader of layouts and load series (file + line errors).
 """
 
 from tbmdyn.excitation.csm import CutterForces, csm_forces

@@ -41,7 +41,6 @@ For the default 8.53 m machine this gives 8 center + 36 face + 8 gauge = 52 cutt
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +49,7 @@ import numpy as np
 import pandas as pd
 
 from tbmdyn.errors import InputError
+from tbmdyn.excitation.csvtable import read_csv_table
 from tbmdyn.machine.schema import Cutterhead, Cutters
 
 KINDS = ("center", "face", "gauge")
@@ -188,73 +188,29 @@ _REQUIRED = ("radius_m", "phase_deg", "tilt_deg")
 def read_layout_csv(path: str | Path, cutterhead: Cutterhead | None = None) -> CutterLayout:
     """Read a cutter layout: CSV with header ``radius_m,phase_deg,tilt_deg[,kind]``.
 
-    Blank lines and lines starting with ``#`` are skipped. Every problem raises
-    :class:`InputError` naming the file and the line: missing columns, wrong field count,
-    non-numeric or non-finite values, negative radius, radius beyond the cutterhead, tilt outside
-    [0, 90) deg, unknown kind, or no cutters at all.
+    Blank lines and lines starting with ``#`` are skipped; column names are case-insensitive.
+    Every problem raises :class:`InputError` naming the file and the line: missing, unknown or
+    repeated columns, wrong field count, non-numeric or non-finite values, negative radius, radius
+    beyond the cutterhead, tilt outside [0, 90) deg, unknown kind, or no cutters at all.
     """
     cutterhead = cutterhead or Cutterhead()
-    src = str(path)
     head_r = cutterhead.diameter / 2.0
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("cutter layout file not found", source=src) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read cutter layout ({exc.__class__.__name__}: {exc})",
-                         source=src) from None
-
-    header: list[str] | None = None
+    table = read_csv_table(path, "cutter layout", required=_REQUIRED, optional=("kind",), lower=True)
     rows: list[tuple[float, float, float, str | None]] = []
-    for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
-        where = f"line {lineno}"
-        if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
-            continue
-        fields = [f.strip() for f in fields]
-        if header is None:
-            header = [f.lower() for f in fields]
-            missing = [c for c in _REQUIRED if c not in header]
-            if missing:
-                raise InputError(
-                    f"header lacks column(s) {', '.join(missing)} (expected "
-                    f"radius_m,phase_deg,tilt_deg[,kind]; got {','.join(fields)})",
-                    source=src, key=where)
-            unknown = [c for c in header if c not in (*_REQUIRED, "kind")]
-            if unknown:
-                raise InputError(f"unknown column {unknown[0]!r} (expected "
-                                 "radius_m,phase_deg,tilt_deg[,kind])", source=src, key=where)
-            continue
-        if len(fields) != len(header):
-            raise InputError(f"{len(fields)} fields, the header has {len(header)}",
-                             source=src, key=where)
-        rec = dict(zip(header, fields, strict=True))
-        vals = {}
-        for col in _REQUIRED:
-            try:
-                v = float(rec[col])
-            except ValueError:
-                raise InputError(f"{col}: not a number ({rec[col]!r})", source=src, key=where) from None
-            if not math.isfinite(v):
-                raise InputError(f"{col}: not a finite number ({rec[col]!r})", source=src, key=where)
-            vals[col] = v
-        r, tilt = vals["radius_m"], vals["tilt_deg"]
+    for row in table.rows:
+        r, phase, tilt = (table.number(row, col) for col in _REQUIRED)
         if r < 0:
-            raise InputError(f"radius_m: negative radius ({r:g} m)", source=src, key=where)
+            raise table.error(f"radius_m: negative radius ({r:g} m)", row)
         if r > head_r:
-            raise InputError(f"radius_m: {r:g} m is beyond the cutterhead radius {head_r:g} m",
-                             source=src, key=where)
+            raise table.error(f"radius_m: {r:g} m is beyond the cutterhead radius {head_r:g} m", row)
         if not 0.0 <= tilt < 90.0:
-            raise InputError(f"tilt_deg: {tilt:g} deg outside [0, 90)", source=src, key=where)
-        kind = rec.get("kind") or None
+            raise table.error(f"tilt_deg: {tilt:g} deg outside [0, 90)", row)
+        kind = row.values.get("kind") or None
         if kind is not None and kind.lower() not in KINDS:
-            raise InputError(f"kind: unknown kind {kind!r} (expected center, face or gauge)",
-                             source=src, key=where)
-        rows.append((r, vals["phase_deg"], tilt, kind.lower() if kind else None))
-    if header is None:
-        raise InputError("empty cutter layout (expected a header radius_m,phase_deg,tilt_deg)",
-                         source=src)
+            raise table.error(f"kind: unknown kind {kind!r} (expected center, face or gauge)", row)
+        rows.append((r, phase, tilt, kind.lower() if kind else None))
     if not rows:
-        raise InputError("no cutters listed after the header", source=src)
+        raise table.error("no cutters listed after the header")
 
     radius = np.array([r[0] for r in rows])
     phase = np.radians(np.array([r[1] for r in rows]))
@@ -268,6 +224,6 @@ def read_layout_csv(path: str | Path, cutterhead: Cutterhead | None = None) -> C
 
 def layout_for(cutterhead: Cutterhead, cutters: Cutters) -> CutterLayout:
     """The layout the machine file asks for: generated (``'default'``) or read from its CSV."""
-    if cutters.layout.strip().lower() == "default":
+    if cutters.layout == "default":
         return default_layout(cutterhead, cutters)
     return read_layout_csv(cutters.layout, cutterhead)

@@ -110,6 +110,29 @@ def _ou_block(xi, x_prev, a, s, sigma, start):  # pragma: no cover - compiled
     return out
 
 
+@njit(cache=True, inline="always")
+def grid_position(t, h, first_node, last):  # pragma: no cover - compiled
+    """Where time ``t`` falls on the fluctuation grid (spacing ``h``) of a window of nodes
+    ``first_node ... first_node + last``: ``(j, w)`` with the factor ``(1 - w)*node[j] + w*node[j + 1]``
+    (``j`` counted from the window's first node). Times before 0 hold node 0, times past the
+    window its last node.
+
+    Shared with the load kernel of :mod:`tbmdyn.excitation.loads`. Numba's on-disk cache does
+    not see changes to a function from another file: after editing this one, delete the
+    ``__pycache__`` numba files (``*.nbi``, ``*.nbc``) of ``loads.py``.
+    """
+    u = t / h
+    if u < 0.0:
+        u = 0.0
+    j = int(u)  # u >= 0: truncation is floor
+    w = u - j
+    j -= first_node
+    if j >= last:
+        j = last - 1
+        w = 1.0
+    return j, w
+
+
 @njit(cache=True)
 def _interp_nodes(t, nodes, first_node, h):  # pragma: no cover - compiled
     nt = t.shape[0]
@@ -117,15 +140,7 @@ def _interp_nodes(t, nodes, first_node, h):  # pragma: no cover - compiled
     out = np.empty((nt, m))
     last = nodes.shape[0] - 1
     for i in range(nt):
-        u = t[i] / h
-        if u < 0.0:
-            u = 0.0
-        j = int(u)  # u >= 0: truncation is floor
-        w = u - j
-        j -= first_node
-        if j >= last:
-            j = last - 1
-            w = 1.0
+        j, w = grid_position(t[i], h, first_node, last)
         for k in range(m):
             out[i, k] = (1.0 - w) * nodes[j, k] + w * nodes[j + 1, k]
     return out

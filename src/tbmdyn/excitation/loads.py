@@ -53,7 +53,6 @@ cutter-steps/s on one core: 6e5 steps x 52 cutters in ~0.3 s (``benchmarks/bench
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -64,13 +63,13 @@ from numba import njit
 
 from tbmdyn.errors import InputError
 from tbmdyn.excitation.csm import csm_forces
+from tbmdyn.excitation.csvtable import read_csv_table
 from tbmdyn.excitation.cutters import CutterLayout, layout_for, split_azimuths
-from tbmdyn.excitation.geology import FaceZones, Fluctuation
+from tbmdyn.excitation.geology import FaceZones, Fluctuation, grid_position
 from tbmdyn.machine.derived import derive
 from tbmdyn.machine.schema import Machine
+from tbmdyn.model.tbm import CENTER_DOFS, SPLIT_DOFS
 
-CENTER_DOFS = ("x", "y", "z", "rx", "ry", "rz")
-SPLIT_DOFS = ("tau", "mu", "z")
 RESULTANT_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
 MEAN_SAMPLES_PER_REV = 7200
 """Samples of one revolution averaged by :meth:`CutterLoads.mean_loads`."""
@@ -198,17 +197,7 @@ def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_ta
             ct[i] = math.cos(ang)
             st[i] = math.sin(ang)
             if fluctuate:
-                u = ti / h
-                if u < 0.0:
-                    u = 0.0
-                j = int(u)  # u >= 0: truncation is floor
-                w = u - j
-                j -= first_node
-                if j >= last:
-                    j = last - 1
-                    w = 1.0
-                jj[i] = j
-                ww[i] = w
+                jj[i], ww[i] = grid_position(ti, h, first_node, last)
             for a in range(6):
                 acc[a, i] = 0.0
             for q in range(ns):
@@ -443,59 +432,17 @@ def read_series_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     Returns ``(t, values)`` with ``values`` (n, 6) in :data:`RESULTANT_NAMES` order. Blank lines
     and ``#`` lines are skipped; every problem raises :class:`InputError` naming the file and line.
     """
-    src = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("load series file not found", source=src) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read load series ({exc.__class__.__name__}: {exc})",
-                         source=src) from None
-    expected = ",".join(SERIES_COLUMNS)
-    header: list[str] | None = None
-    order: list[int] = []
+    table = read_csv_table(path, "load series", required=SERIES_COLUMNS)
     times: list[float] = []
     rows: list[list[float]] = []
-    for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
-        where = f"line {lineno}"
-        if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
-            continue
-        fields = [f.strip() for f in fields]
-        if header is None:
-            header = fields
-            missing = [c for c in SERIES_COLUMNS if c not in header]
-            unknown = [c for c in header if c not in SERIES_COLUMNS]
-            dup = len(set(header)) != len(header)
-            if missing or unknown or dup:
-                what = (f"lacks column(s) {', '.join(missing)}" if missing else
-                        f"has unknown column {unknown[0]!r}" if unknown else "repeats a column")
-                raise InputError(f"header {what} (expected {expected}; got {','.join(fields)})",
-                                 source=src, key=where)
-            order = [header.index(c) for c in SERIES_COLUMNS]
-            continue
-        if len(fields) != len(header):
-            raise InputError(f"{len(fields)} fields, the header has {len(header)}",
-                             source=src, key=where)
-        vals = []
-        for col, idx in zip(SERIES_COLUMNS, order, strict=True):
-            try:
-                v = float(fields[idx])
-            except ValueError:
-                raise InputError(f"{col}: not a number ({fields[idx]!r})", source=src,
-                                 key=where) from None
-            if not math.isfinite(v):
-                raise InputError(f"{col}: not a finite number ({fields[idx]!r})", source=src,
-                                 key=where)
-            vals.append(v)
+    for row in table.rows:
+        vals = [table.number(row, col) for col in SERIES_COLUMNS]
         if times and not vals[0] > times[-1]:
-            raise InputError(f"t: {vals[0]:g} s does not increase (previous {times[-1]:g} s)",
-                             source=src, key=where)
+            raise table.error(f"t: {vals[0]:g} s does not increase (previous {times[-1]:g} s)", row)
         times.append(vals[0])
         rows.append(vals[1:])
-    if header is None:
-        raise InputError(f"empty load series (expected a header {expected})", source=src)
     if not rows:
-        raise InputError("no data rows after the header", source=src)
+        raise table.error("no data rows after the header")
     return np.array(times), np.array(rows)
 
 

@@ -62,6 +62,7 @@ def param(default: Any, provenance: str, doc: str, **constraints: Any) -> Any:
 
 
 class Section(BaseModel):
-    """Base of every machine-file section: unknown keys are errors, assignments re-validate."""
+    """Base of every machine-file section: unknown keys are errors, assignments re-validate,
+    numbers must be finite (``inf``/``nan`` are refused)."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False, allow_inf_nan=False)

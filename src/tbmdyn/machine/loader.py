@@ -7,6 +7,7 @@ All failures raise :class:`tbmdyn.errors.InputError` with one line naming the fi
 from __future__ import annotations
 
 import difflib
+import re
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,7 +39,7 @@ def load_machine(path: str | Path | None = None, overrides: Sequence[str] = ()) 
     except ValidationError as exc:
         raise _as_input_error(exc, source, set_paths) from None
     if path is not None:
-        _resolve_relative_paths(machine, Path(path).parent)
+        _resolve_relative_paths(machine, Path(path).parent, set_paths)
     return machine
 
 
@@ -114,6 +115,13 @@ def _dotted(loc: Sequence[str | int]) -> str:
     return out
 
 
+def _sets_a_named_key(section: str, message: str, set_paths: Sequence[str]) -> bool:
+    """True when an override sets a key of ``section`` that ``message`` names."""
+    words = set(re.findall(r"[A-Za-z_]\w*", message))
+    return any(p.startswith(section + ".") and re.split(r"[.\[]", p[len(section) + 1:])[0] in words
+               for p in set_paths)
+
+
 def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str]) -> InputError:
     err = exc.errors()[0]
     loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
@@ -127,20 +135,31 @@ def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str])
     elif kind == "value_error" and ":" in msg:
         head, _, rest = msg.partition(":")
         if head.strip() in _field_names_at(loc):
+            # a section's check relating several of its keys: blame --set when it set a key named here
+            if _sets_a_named_key(_dotted(loc), msg, set_paths):
+                set_paths = [*set_paths, _dotted(loc)]
             loc = [*loc, head.strip()]
             msg = rest.strip()
     elif "input" in err and kind not in ("missing",):
         msg = f"{msg} (got {err['input']!r})"
     key = _dotted(loc)
-    from_set = any(key == p or key.startswith(p + ".") or (kind == "extra_forbidden" and p.startswith(key + "."))
-                   for p in set_paths)
+    from_set = (source == BUILTIN and bool(set_paths)) or any(
+        key == p or key.startswith((p + ".", p + "[")) or (kind == "extra_forbidden" and p.startswith(key + "."))
+        for p in set_paths)
     where = "--set" if from_set else source
     return InputError(msg, source=where, key=key or None)
 
 
-def _resolve_relative_paths(machine: Machine, base: Path) -> None:
+def _resolve_relative_paths(machine: Machine, base: Path, set_paths: Sequence[str] = ()) -> None:
+    """Make the file names a machine file gives relative to that file (``--set`` ones stay as given:
+    relative to the working directory)."""
+
+    def from_file(key: str) -> bool:
+        return not any(key == p or key.startswith(p + ".") for p in set_paths)
+
     cutters = machine.loads.cutters
-    if cutters.layout != "default" and not Path(cutters.layout).is_absolute():
+    if from_file("loads.cutters.layout") and cutters.layout != "default" and not Path(cutters.layout).is_absolute():
         cutters.layout = str(base / cutters.layout)
-    if machine.loads.series_file and not Path(machine.loads.series_file).is_absolute():
-        machine.loads.series_file = str(base / machine.loads.series_file)
+    series = machine.loads.series_file
+    if from_file("loads.series_file") and series and not Path(series).is_absolute():
+        machine.loads.series_file = str(base / series)

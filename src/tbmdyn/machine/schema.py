@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from tbmdyn.machine.fields import (
     Displacement,
@@ -223,10 +223,17 @@ class Zone(Section):
     """A rock zone of the face: the rock a cutter meets while its elevation is in [bottom, top)."""
 
     name: str = param("rock", "[user]", "label of the zone")
-    bottom: Length = param(-1e3, "[user]", "lower elevation bound (m, Y from the tunnel axis)")
-    top: Length = param(1e3, "[user]", "upper elevation bound (m)")
+    bottom: Length = param(-1e3, "[user]", "lower elevation bound (m, Y from the tunnel axis; may be -inf)",
+                           allow_inf_nan=True)
+    top: Length = param(1e3, "[user]", "upper elevation bound (m; may be inf)", allow_inf_nan=True)
     ucs: Stress = param(150e6, "[§8 check]", "uniaxial compressive strength sigma_c", gt=0)
     uts: Stress = param(12.5e6, "[§8 check]", "tensile strength sigma_t", gt=0)
+
+    @model_validator(mode="after")
+    def _top_above_bottom(self) -> Zone:
+        if not self.top > self.bottom:
+            raise ValueError(f"top: {self.top:g} m must be above the bottom {self.bottom:g} m")
+        return self
 
 
 def _soft_over_hard() -> list[Zone]:
@@ -252,11 +259,16 @@ class Cutters(Section):
     gauge_margin: Length = param(0.02, "[assumed]",
                                  "gap between the outermost gauge cutter's track and the cutterhead radius", ge=0)
 
+    @field_validator("layout")
+    @classmethod
+    def _default_in_any_case(cls, value: str) -> str:
+        return "default" if value.strip().lower() == "default" else value
+
 
 class Geology(Section):
     """Face zones and the random fluctuation of cutter forces (MODEL.md §8)."""
 
-    zones: list[Zone] = Field(default_factory=_soft_over_hard,
+    zones: list[Zone] = Field(default_factory=_soft_over_hard, min_length=1,
                               description="rock zones by elevation; default soft (60 MPa) over hard (150 MPa)",
                               json_schema_extra={"provenance": "[assumed: soft-over-hard mixed face]"})
     fluctuation_cov: float = param(0.2, "[assumed; log-normal per lit: CJME 10.1186/s10033-019-0411-1]",

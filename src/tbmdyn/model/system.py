@@ -166,6 +166,11 @@ class Link:
         raise NotImplementedError
 
 
+def _check_unit(link: str, what: str, vector: Sequence[float]) -> None:
+    if not math.isclose(float(np.linalg.norm(vector)), 1.0, rel_tol=1e-9):
+        raise ValueError(f"link {link!r}: {what} must be a unit vector, got {tuple(vector)}")
+
+
 @dataclass(frozen=True)
 class Spring(Link):
     """Translational spring at ``point`` along unit ``direction``: ``delta = n.(u_b(p) - u_a(p))``.
@@ -177,6 +182,10 @@ class Spring(Link):
     b: str | None = None
     direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
     point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_unit(self.name, "direction", self.direction)
 
     def gvector(self, model: Model) -> np.ndarray:
         n = np.asarray(self.direction, float)
@@ -196,6 +205,10 @@ class TorsionSpring(Link):
     a: str | None = None
     b: str | None = None
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_unit(self.name, "axis", self.axis)
 
     def gvector(self, model: Model) -> np.ndarray:
         n = np.asarray(self.axis, float)
@@ -255,7 +268,11 @@ class Matrices:
 
 
 class Model:
-    """Bodies plus an explicit connection list; assembles M, C, K."""
+    """Bodies plus an explicit connection list; assembles M, C, K.
+
+    ``damping_ratios`` maps a link group to the ratio of its links that give neither ``c`` nor
+    ``ratio`` (a group not listed: undamped); naming a group no link belongs to is an error.
+    """
 
     def __init__(self, bodies: Sequence[Body], links: Sequence[Link],
                  damping_ratios: Mapping[str, float] | None = None):
@@ -268,6 +285,11 @@ class Model:
         self.bodies = tuple(bodies)
         self.links = tuple(links)
         self.damping_ratios = dict(damping_ratios or {})
+        groups = sorted({lk.group for lk in self.links})
+        unknown = sorted(set(self.damping_ratios) - set(groups))
+        if unknown:
+            raise ValueError(f"damping ratio for group {unknown[0]!r}, which no link belongs to "
+                             f"(the links' groups: {', '.join(groups) or 'none'})")
         self._bodies = {b.name: b for b in bodies}
         self._slices: dict[str, slice] = {}
         start = 0

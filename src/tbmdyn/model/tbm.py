@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tbmdyn.errors import InputError
 from tbmdyn.machine.derived import Derived, derive
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.bearing import BearingStiffness, linearized_bearing
@@ -35,6 +36,11 @@ from tbmdyn.model.system import (
 
 AXIAL_SPRING_AZIMUTHS_DEG = (0.0, 90.0, 180.0, 270.0)
 """The center-ring and ring-shell axial stiffness is split into four springs of k/4 at r_br."""
+
+CENTER_DOFS = ("x", "y", "z", "rx", "ry", "rz")
+"""DOFs of the cutterhead center block (and of the ring gear), in matrix order."""
+SPLIT_DOFS = ("tau", "mu", "z")
+"""DOFs of a split: tangential, radial ("normal") and axial, in matrix order."""
 
 EZ = (0.0, 0.0, 1.0)
 EX = (1.0, 0.0, 0.0)
@@ -108,8 +114,10 @@ def _bearing(machine: Machine, derived: Derived, axial_load: float | None) -> Be
     rollers = machine.ring.bearing_rollers
     if rollers is None:
         return None
-    if axial_load is None or axial_load <= 0:
-        raise ValueError("ring.bearing_rollers: needs the mean thrust to linearize the main bearing")
+    if axial_load is None or not axial_load > 0:
+        got = "none given" if axial_load is None else f"the loads give {axial_load:g} N"
+        raise InputError(f"linearizing the main bearing needs a positive mean thrust ({got})",
+                         key="ring.bearing_rollers")
     return linearized_bearing(
         axial_load=axial_load, radial_load=derived.bearing_radial_load,
         axial_rollers=rollers.axial_rollers, radial_rollers=rollers.radial_rollers,
@@ -123,11 +131,11 @@ def tbm_bodies(machine: Machine, d: Derived) -> list[Body]:
     bodies: list[Body] = []
     for i, az in enumerate(ch.split_azimuths_deg, start=1):
         bodies.append(Body.polar(f"split{i}", math.radians(az), ch.split_radius, ch.split_mass,
-                                 {"tau": "tangential", "mu": "radial", "z": "axial"}))
+                                 dict(zip(SPLIT_DOFS, ("tangential", "radial", "axial"), strict=True))))
     bodies.append(Body.rigid("center", ch.center_mass,
-                             (d.center_inertia_xy, d.center_inertia_xy, d.center_inertia_z)))
+                             (d.center_inertia_xy, d.center_inertia_xy, d.center_inertia_z), dofs=CENTER_DOFS))
     bodies.append(Body.rigid("ring", machine.ring.mass,
-                             (d.ring_inertia_xy, d.ring_inertia_xy, d.ring_inertia_z)))
+                             (d.ring_inertia_xy, d.ring_inertia_xy, d.ring_inertia_z), dofs=CENTER_DOFS))
     bodies.append(Body.rigid("shell", machine.shell.mass, dofs=("x", "y", "z")))
     r_center = pinion_center_radius(machine, d)
     for j, az in enumerate(drive.pinion_azimuths_deg, start=1):

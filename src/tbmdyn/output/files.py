@@ -23,13 +23,22 @@ def ensure_writable_dir(path: str | Path, key: str = "--output") -> Path:
     return p
 
 
-@contextlib.contextmanager
-def atomic_path(path: str | Path, key: str = "--output") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
+def check_output_file(path: str | Path, key: str = "--output") -> Path:
+    """``path`` as a file to (over)write: its directory must exist and it must not be a directory."""
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir():
         raise InputError("directory does not exist", source=str(target), key=key)
+    if target.is_dir():
+        raise InputError("is a directory, expected a file name", source=str(target), key=key)
+    return target
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, key: str = "--output") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
+    target = check_output_file(path, key)
+    parent = target.parent if str(target.parent) else Path(".")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part" + target.suffix,
                                    dir=parent)

@@ -606,10 +606,9 @@ def _studies_section(page: _Page, machine, warnings: list[str]) -> tuple[str, st
         parts.append(f'<h3 id="study-{name}">Study: {name}</h3>')
         try:
             result = run_study(name, machine, out)
-        except InputError:
-            raise
-        except Exception as exc:  # one failing study does not sink the report
-            reason = f"study {name} failed ({exc.__class__.__name__}: {exc})"
+        except Exception as exc:  # one failing study (or one not for this machine) does not sink the report
+            reason = (f"study {name} does not apply: {exc}" if isinstance(exc, InputError)
+                      else f"study {name} failed ({exc.__class__.__name__}: {exc})")
             warnings.append(reason)
             parts.append(_unavailable(reason))
             status = "partial"
