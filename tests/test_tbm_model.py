@@ -213,3 +213,20 @@ def test_operating_speed_warned_by_a_band_reaching_into_the_range():
                                                "operation.speed_range_rpm=[1, 5.9]"])).campbell
     assert {(c.mode, c.order) for c in narrow.operating_point_warnings()} == warned
     assert all(s <= 5.9 for s in narrow.speeds_to_avoid_rpm)
+
+
+def test_bearing_rollers_set_the_main_bearing_links():
+    """With roller geometry the main bearing links take Eqs. 11-16 linearized at the mean thrust."""
+    from tbmdyn.excitation.loads import make_loads
+
+    machine = load_machine(overrides=["ring.bearing_rollers={axial_rollers=360, radial_rollers=200, "
+                                      "roller_length=0.07, roller_diameter=0.07}"])
+    tbm = api.build(machine)
+    thrust = float(make_loads(machine).mean_loads().resultants[0])
+    expected = linearized_bearing(axial_load=thrust, radial_load=tbm.derived.bearing_radial_load,
+                                  axial_rollers=360, radial_rollers=200, roller_length=0.07,
+                                  roller_diameter=0.07)
+    k = dict(zip(tbm.matrices.link_names, tbm.matrices.k, strict=True))
+    assert k["ring-shell.x"] == pytest.approx(expected.radial, rel=1e-12)
+    assert sum(k[f"ring-shell.axial{a}"] for a in (0, 90, 180, 270)) == pytest.approx(expected.axial, rel=1e-12)
+    assert k["ring-shell.x"] != load_machine().ring.bearing_radial_stiffness
