@@ -9,25 +9,34 @@ sample: 1 MB per 10 s).
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 EXE = str(Path(sys.executable).with_name("tbmdyn"))
 
 
+# The command runs as a grandchild of a small wrapper process: a child forked straight from this
+# (large) benchmark process would report this process's memory as its own peak RSS.
+_WRAPPER = """
+import resource, subprocess, sys, time
+start = time.perf_counter()
+code = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+wall = time.perf_counter() - start
+if code.returncode:
+    sys.exit(code.stderr.decode())
+print(wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+"""
+
+
 def _run(args: list[str]) -> tuple[float, float]:
     """(wall seconds, peak RSS in MB) of one tbmdyn process."""
-    start = time.perf_counter()
-    proc = subprocess.Popen([EXE, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"tbmdyn {' '.join(args)} failed: {proc.stderr.read().decode()}")
-    return wall, usage.ru_maxrss / 1024.0
+    proc = subprocess.run([sys.executable, "-c", _WRAPPER, EXE, *args], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"tbmdyn {' '.join(args)} failed: {proc.stderr.strip()}")
+    wall, rss_kb = proc.stdout.split()
+    return float(wall), float(rss_kb) / 1024.0
 
 
 def run() -> list[dict]:

@@ -145,3 +145,37 @@ def test_malformed_layout_csv_names_file_and_line(tmp_path):
     csv.write_text("radius_m,phase_deg,tilt_deg\n1.0,0,0\n1.2,abc,0\n")
     r = run("simulate", "-o", tmp_path / "r.nc", "--duration", 0.01, "--set", f'loads.cutters.layout="{csv}"')
     one_line_error(r, "cutters.csv", "3")
+
+
+def test_prefetched_force_keeps_call_order_and_values():
+    from tbmdyn.analysis.response import _Prefetched
+
+    calls = []
+
+    def stateful(a, b):  # depends on the order of calls, like the load stream
+        calls.append((a, b))
+        return np.full((b - a, 2), float(len(calls)))
+
+    wrapped = _Prefetched(stateful, 25)
+    got = [wrapped(0, 10), wrapped(10, 20), wrapped(20, 25)]
+    wrapped.close()
+    assert calls == [(0, 10), (10, 20), (20, 25)]
+    assert [g[0, 0] for g in got] == [1.0, 2.0, 3.0]
+    # an unexpected request is served directly, after the pending one, still in order
+    calls.clear()
+    wrapped = _Prefetched(stateful, 100)
+    wrapped(0, 10)
+    wrapped(10, 15)
+    wrapped.close()
+    assert calls[:3] == [(0, 10), (10, 20), (10, 15)]
+
+
+def test_chunking_does_not_change_the_response():
+    """Loads prefetched chunk by chunk in a thread give the same numbers for any chunk size."""
+    from tbmdyn.analysis.response import simulate_model
+
+    tbm = api.build(load_machine())
+    a = simulate_model(tbm, duration=0.3, dt=1e-4, chunk_steps=700)
+    b = simulate_model(tbm, duration=0.3, dt=1e-4, chunk_steps=65536)
+    np.testing.assert_array_equal(a.displacement, b.displacement)
+    np.testing.assert_array_equal(a.loads, b.loads)

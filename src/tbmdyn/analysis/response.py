@@ -352,6 +352,40 @@ class _Run:
         return cls(tbm, control, motor_u, C, K, f_static, x_s, mesh, y0)
 
 
+class _Prefetched:
+    """A chunked force callable that computes the next chunk in a thread while the caller works.
+
+    The integrator asks for rows ``[a, b)`` in order; after serving them, the rows ``[b, 2b - a)``
+    are computed in the background (load generation and the numba Newmark kernel both release the
+    GIL, so they overlap on two cores). The calls reach ``force`` in the same order as without
+    prefetching, so the numbers are identical.
+    """
+
+    def __init__(self, force: Callable[[int, int], np.ndarray], total_rows: int):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._force = force
+        self._total = total_rows
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tbmdyn-loads")
+        self._pending: tuple[int, int, Any] | None = None
+
+    def __call__(self, i_start: int, i_stop: int) -> np.ndarray:
+        pending, self._pending = self._pending, None
+        if pending is not None and pending[:2] == (i_start, i_stop):
+            rows = pending[2].result()
+        else:
+            if pending is not None:
+                pending[2].result()  # keep the call order of the wrapped force
+            rows = self._force(i_start, i_stop)
+        if i_stop < self._total:
+            nxt = (i_stop, min(self._total, i_stop + (i_stop - i_start)))
+            self._pending = (*nxt, self._pool.submit(self._force, *nxt))
+        return rows
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int | None, output_every: int,
               save_forces: bool, force_dt: bool, on_progress: Callable[[int, int], None] | None,
               chunk_steps: int) -> list[ResponseResult]:
@@ -410,6 +444,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
 
     mach = [r.tbm.machine for r in runs]
     solver = mach[0].solver
+    force = _Prefetched(force, n_steps + 1)
     try:
         if len(runs) == 1:
             r = runs[0]
@@ -427,6 +462,8 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
                          "(unstable parameters or step)", key="solver") from None
     except ValueError as exc:
         raise InputError(str(exc), key="solver") from None
+    finally:
+        force.close()
     from tbmdyn import __version__
     from tbmdyn.machine.describe import commented_toml
 

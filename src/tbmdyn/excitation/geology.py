@@ -97,7 +97,7 @@ class FaceZones:
         return np.where(inside.any(axis=-1), idx, -1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _ou_block(xi, x_prev, a, s, sigma, start):  # pragma: no cover - compiled
     """Log-space OU nodes of one block: x[n] = a*x[n-1] + s*xi[n]; node 0 stationary."""
     n, m = xi.shape
@@ -133,7 +133,7 @@ def grid_position(t, h, first_node, last):  # pragma: no cover - compiled
     return j, w
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _interp_nodes(t, nodes, first_node, h):  # pragma: no cover - compiled
     nt = t.shape[0]
     m = nodes.shape[1]

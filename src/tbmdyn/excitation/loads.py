@@ -142,7 +142,7 @@ def _zone_at(y, z_bot, z_top):  # pragma: no cover - compiled
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _nearest_zone(y, z_bot, z_top):  # pragma: no cover - compiled
     best = np.inf
     zi = 0
@@ -167,7 +167,7 @@ def _sector_at(c, s, psi_c, psi_s):  # pragma: no cover - compiled
     return iq
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_tab, fr_tab,
                    z_bot, z_top, bounds, psi_c, psi_s, sector_arc, a_l, nodes, first_node, h,
                    fluctuate, center, splits, res):  # pragma: no cover - compiled
