@@ -262,10 +262,6 @@ class Matrices:
         except ValueError:
             raise KeyError(f"no DOF {label!r}") from None
 
-    def links_in(self, group: str) -> list[int]:
-        """Indices of the links of a damping group (e.g. ``"mesh"``)."""
-        return [i for i, g in enumerate(self.link_groups) if g == group]
-
 
 class Model:
     """Bodies plus an explicit connection list; assembles M, C, K.

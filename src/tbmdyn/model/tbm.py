@@ -46,19 +46,6 @@ EZ = (0.0, 0.0, 1.0)
 EX = (1.0, 0.0, 0.0)
 EY = (0.0, 1.0, 0.0)
 
-BODY_GROUPS = {
-    "split": "cutterhead splits",
-    "center": "cutterhead center block",
-    "ring": "ring gear",
-    "shell": "support shell",
-    "pinion": "pinions",
-    "motor": "motors",
-    "beam": "main beam",
-    "cylinder": "propulsion cylinders",
-    "gripper": "grippers",
-}
-
-
 @dataclass(frozen=True)
 class TBMModel:
     """A compiled machine: the general model, its matrices and the TBM-specific bookkeeping."""
@@ -105,9 +92,6 @@ class TBMModel:
             elif body.startswith(("pinion", "motor")) and dof == "rz":
                 q[i] = sense * ratio
         return q
-
-    def body_of(self, label: str) -> str:
-        return label.split(".", 1)[0]
 
 
 def _bearing(machine: Machine, derived: Derived, axial_load: float | None) -> BearingStiffness | None:
