@@ -132,6 +132,61 @@ def test_modal_sweep_store_and_exact_values(machine, tmp_path):
         sw.run_sweep(machine, cases, ["freq:3"], tmp_path / "p.nc", jobs=1, progress=False)
 
 
+def test_a_sweep_can_be_rerun_at_once_after_a_process_pool_sweep(machine, tmp_path):
+    """Regression: the store lock must be free when ``run_sweep`` returns, whatever its workers do.
+
+    The lock was an ``flock`` taken before the pool forked; the workers inherited it and could
+    still hold it when the next sweep started ("another sweep is writing this store", about one
+    full test run in three). Twelve overwrite-then-resume pairs made it fail 2 times in 15 before.
+    """
+    cases = sw.build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7,5.23e6,4.09e6,1e6"])
+    store = tmp_path / "again.nc"
+    for _ in range(12):
+        first = sw.run_sweep(machine, cases, ["freq:2"], store, jobs=2, progress=False, overwrite=True)
+        second = sw.run_sweep(machine, cases, ["freq:2"], store, jobs=2, progress=False)
+        assert (first.computed, second.computed, second.skipped) == (4, 0, 4)
+
+
+def blocking_evaluator(machine, metrics, *, transient, seed, duration, dt):
+    """Holds its sweep open until the file named by TBMDYN_TEST_RELEASE exists."""
+    release = Path(os.environ["TBMDYN_TEST_RELEASE"])
+    Path(str(release) + ".started").touch()
+    deadline = time.monotonic() + 60
+    while not release.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return {m.text: 1.0 for m in metrics}
+
+
+def test_the_lock_excludes_a_sweep_in_another_process_and_through_a_symlink(machine, tmp_path):
+    store = tmp_path / "held.nc"
+    release = tmp_path / "release"
+    env = {**os.environ, "TBMDYN_TEST_RELEASE": str(release),
+           "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])}
+    code = ("from tbmdyn.analysis import sweep as sw; from tbmdyn.machine.loader import load_machine;"
+            "import test_sweep as t; m = load_machine();"
+            f"sw.run_sweep(m, sw.build_cases(m, ['operation.speed_rpm=4']), ['freq:2'], {str(store)!r},"
+            " jobs=1, progress=False, evaluator=t.blocking_evaluator)")
+    holder = subprocess.Popen([sys.executable, "-c", code], env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while not Path(str(release) + ".started").exists():
+            assert holder.poll() is None and time.monotonic() < deadline, "the holding sweep did not start"
+            time.sleep(0.02)
+        cases = sw.build_cases(machine, ["operation.speed_rpm=4"])
+        with pytest.raises(InputError, match="another sweep is writing this store"):
+            sw.run_sweep(machine, cases, ["freq:2"], store, jobs=1, progress=False)
+        link = tmp_path / "link.nc"
+        link.symlink_to(store)
+        with pytest.raises(InputError, match="another sweep is writing this store"):
+            sw.run_sweep(machine, cases, ["freq:2"], link, jobs=1, progress=False)
+    finally:
+        release.touch()
+        assert holder.wait(timeout=60) == 0
+    # released: the same sweep now resumes on the finished store
+    assert sw.run_sweep(machine, cases, ["freq:2"], store, jobs=1, progress=False,
+                        evaluator=blocking_evaluator).skipped == 1
+
+
 def flaky_evaluator(machine, metrics, *, transient, seed, duration, dt):
     """Fails for the 5.23e6 shaft; otherwise a value computed from the machine."""
     if machine.drive.motor_shaft_stiffness == 5.23e6:

@@ -920,8 +920,10 @@ def _iter_processes(payloads: Sequence[dict[str, Any]], jobs: int) -> Iterator[d
                 except BrokenProcessPool:
                     raise RuntimeError("a worker process died; the finished cases are stored, run the same "
                                        "command again to resume") from None
-        finally:
-            pool.shutdown(wait=False, cancel_futures=True)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)  # interrupted: do not wait for cases in flight
+            raise
+        pool.shutdown(wait=True)  # every case is back: the workers exit now, before the sweep returns
 
     return results()
 
@@ -1070,21 +1072,39 @@ def _open_store(path: Path):
     return ds
 
 
+_HELD_LOCKS: set[str] = set()
+"""Stores this process holds (a POSIX record lock does not exclude its own process)."""
+
+
 @contextlib.contextmanager
 def _store_lock(path: Path) -> Iterator[None]:
+    """Hold the store's lock file for the whole sweep, or refuse at once.
+
+    A POSIX record lock (``lockf``) belongs to this process alone: worker processes forked while
+    it is held do not inherit it (an ``flock`` lock would be shared with them through the
+    inherited descriptor and outlive the sweep while a worker exits). The lock file is named after
+    the resolved store path, so a symlink to the store takes the same lock.
+    """
     import fcntl
 
-    lock = path.with_name(f".{path.name}.lock")
+    target = path.resolve()
+    lock = target.with_name(f".{target.name}.lock")
+    if str(lock) in _HELD_LOCKS:
+        raise InputError("another sweep is writing this store", source=str(path))
     try:
         fh = open(lock, "a")  # noqa: SIM115 - held for the whole sweep
     except OSError as exc:
         raise InputError(f"cannot create the lock file ({exc.strerror})", source=str(lock)) from None
     try:
         try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.lockf(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             raise InputError("another sweep is writing this store", source=str(path)) from None
-        yield
+        _HELD_LOCKS.add(str(lock))
+        try:
+            yield
+        finally:
+            _HELD_LOCKS.discard(str(lock))
     finally:
         fh.close()
 
