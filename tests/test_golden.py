@@ -73,7 +73,11 @@ def test_parameter_values_are_unchanged():
 def test_simulate_summary_is_unchanged(tmp_path):
     out = tmp_path / "summary.json"
     run("simulate", "-o", str(tmp_path / "run.nc"), "--duration", "2", "--seed", "7", "--summary-json", str(out))
-    assert_same_numbers(json.loads(out.read_text()), json.loads((GOLDEN / "simulate_summary.json").read_text()))
+    def keyed(doc):  # rows by body and component: a new row (e.g. a split's radial) moves no old one
+        return {**doc, "rows": {f"{r['body']}.{r['component']}": r for r in doc.pop("rows")}}
+
+    assert_same_numbers(keyed(json.loads(out.read_text())),
+                        keyed(json.loads((GOLDEN / "simulate_summary.json").read_text())))
 
 
 def test_sweep_store_is_unchanged(tmp_path):

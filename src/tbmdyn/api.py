@@ -16,6 +16,7 @@ import numpy as np
 from tbmdyn.errors import InputError, check_seed
 from tbmdyn.machine.loader import load_machine
 from tbmdyn.machine.schema import Machine
+from tbmdyn.model.labels import motor_dofs
 from tbmdyn.model.tbm import TBMModel, build_tbm
 
 if TYPE_CHECKING:  # the analyses are imported where used: `tbmdyn simulate` needs none of them
@@ -103,9 +104,8 @@ def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> Stati
 
     tbm = machine if isinstance(machine, TBMModel) else build(machine)
     f = mean_load_vector(tbm) if load is None else np.asarray(load, float)
-    motors = [label for label in tbm.dofs if label.startswith("motor") and label.endswith(".rz")]
     return static_deflection(tbm.matrices, f, rigid_modes=tbm.rigid_rotation_shape()[:, None],
-                             drive_dofs=motors)
+                             drive_dofs=motor_dofs(tbm.dofs))
 
 
 def simulate(machine: Machine | TBMModel, *, duration: float | None = None, dt: float | None = None,

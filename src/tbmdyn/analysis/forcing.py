@@ -6,7 +6,8 @@ from typing import Protocol
 
 import numpy as np
 
-from tbmdyn.model.tbm import CENTER_DOFS, SPLIT_DOFS, TBMModel
+from tbmdyn.model.labels import CENTER_DOFS, SPLIT_DOFS
+from tbmdyn.model.tbm import TBMModel
 
 
 class BodyLoadsLike(Protocol):

@@ -8,7 +8,6 @@ fraction of DOF i in mode k is ``phi_ik (M phi_k)_i``; they sum to one over the 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -16,47 +15,12 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
+from tbmdyn.model.labels import GROUP_NAMES, MOTION_CLASSES, bodies_of, body_group, body_of, motion_class
 from tbmdyn.model.system import Matrices
 
 RIGID_TOLERANCE = 1e-9
 """A mode is rigid when ``w^2 <= RIGID_TOLERANCE * max(w^2)``: ~0.2 Hz for the TBM, whose lowest
 elastic mode is above 8 Hz and whose eigenvalue round-off is ~1e-4 Hz."""
-
-MOTION_CLASSES = ("torsional", "lateral", "axial", "overturning")
-
-
-def motion_class(label: str) -> str:
-    """The motion class of a DOF label: torsional (rz, split tau), lateral (x, y, radial and
-    tangential translations of splits and pinions), axial (z), overturning (rx, ry)."""
-    dof = label.split(".", 1)[1]
-    if dof in ("rz", "tau"):
-        return "torsional"
-    if dof in ("rx", "ry"):
-        return "overturning"
-    if dof == "z":
-        return "axial"
-    return "lateral"
-
-
-_TRAILING_NUMBER = re.compile(r"\d+$")
-
-GROUP_NAMES = {
-    "split": "splits",
-    "center": "center block",
-    "ring": "ring gear",
-    "shell": "support shell",
-    "pinion": "pinions",
-    "motor": "motors",
-    "beam": "main beam",
-    "cylinder": "cylinders",
-    "gripper": "grippers",
-}
-
-
-def body_group(body: str) -> str:
-    """Group of a body name: ``pinion3`` -> ``pinion``; a body with no number is its own group."""
-    return _TRAILING_NUMBER.sub("", body) or body
-
 
 @dataclass(frozen=True)
 class ModalResult:
@@ -83,7 +47,7 @@ class ModalResult:
 
     @cached_property
     def bodies(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(label.split(".", 1)[0] for label in self.dofs))
+        return tuple(bodies_of(self.dofs))
 
     @cached_property
     def energy_by_dof(self) -> pd.DataFrame:
@@ -96,7 +60,7 @@ class ModalResult:
     @cached_property
     def energy_by_body(self) -> pd.DataFrame:
         """Kinetic-energy fraction per body (rows = modes, columns = bodies)."""
-        owners = [label.split(".", 1)[0] for label in self.dofs]
+        owners = [body_of(label) for label in self.dofs]
         return self.energy_by_dof.T.groupby(owners, sort=False).sum().T[list(self.bodies)]
 
     @cached_property

@@ -27,6 +27,7 @@ import pandas as pd
 from tbmdyn.analysis.forcing import generalized_load
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch
 from tbmdyn.errors import InputError
+from tbmdyn.model.labels import LOAD_NAMES, bodies_of, display_unit, dofs_of, motor_dofs, parse_label, radial_dofs
 from tbmdyn.model.tbm import TBMModel
 
 STEPS_PER_MESH_PERIOD = 20
@@ -35,8 +36,6 @@ rectangular stiffness wave's switching (its shortest plateau is (2 - contact rat
 
 MAX_OUTPUT_BYTES = 4 * 1024**3
 """Largest output kept in memory; beyond it, decimate with ``output_every``."""
-
-RESULTANT_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
 
 
 @dataclass(frozen=True)
@@ -50,7 +49,8 @@ class DriveControl:
 
 
 def motor_indices(tbm: TBMModel) -> tuple[int, ...]:
-    return tuple(i for i, label in enumerate(tbm.dofs) if label.startswith("motor") and label.endswith(".rz"))
+    """Matrix indices of the motors' rotation DOFs (where the speed loop acts)."""
+    return tuple(tbm.dofs.index(label) for label in motor_dofs(tbm.dofs))
 
 
 def controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarray, np.ndarray]:
@@ -120,13 +120,13 @@ class ResponseResult:
     def select(self, labels: str | Sequence[str]) -> pd.DataFrame:
         """Displacement time histories of ``labels`` (a label, a list, or a body name)."""
         if isinstance(labels, str):
-            labels = [labels] if "." in labels else [d for d in self.dofs if d.split(".")[0] == labels]
+            labels = [labels] if labels in self.dofs else dofs_of(labels, self.dofs)
         cols = [self.index(lb) for lb in labels]
         return pd.DataFrame(self.displacement[:, cols], index=pd.Index(self.time, name="time_s"),
                             columns=list(labels))
 
     def loads_frame(self) -> pd.DataFrame:
-        return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(RESULTANT_NAMES))
+        return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(LOAD_NAMES))
 
     def summary(self, transient: float | None = None) -> pd.DataFrame:
         """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad)."""
@@ -135,17 +135,20 @@ class ResponseResult:
 
     def body_summary(self, transient: float | None = None) -> pd.DataFrame:
         """Per body and component, in mm (translations) or mrad (rotations), with the radial
-        magnitude ``sqrt(x^2 + y^2)`` (pinions: ``sqrt(h^2 + v^2)``) where a body has both."""
+        magnitude of each body that has radial DOFs (:func:`tbmdyn.model.labels.radial_dofs`:
+        ``sqrt(x^2 + y^2)``, a pinion's ``sqrt(h^2 + v^2)``, a split's ``|mu|``)."""
         x = self.displacement[self._window(transient)]
         cols, labels = [x], list(self.dofs)
-        for body, (a, b) in _radial_pairs(self.dofs).items():
-            cols.append(np.hypot(x[:, a], x[:, b])[:, None])
+        for body, idx in _radial_columns(self.dofs).items():
+            cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
             labels.append(f"{body}.radial")
-        frame = _stats(np.hstack(cols), labels) * 1e3
-        frame["unit"] = ["mrad" if lb.split(".")[1] in ("rx", "ry", "rz") else "mm" for lb in labels]
-        body = [lb.split(".")[0] for lb in labels]
-        comp = [lb.split(".")[1] for lb in labels]
-        frame.index = pd.MultiIndex.from_arrays([body, comp], names=["body", "component"])
+        frame = _stats(np.hstack(cols), labels)
+        scales, units = zip(*(display_unit(lb) for lb in labels), strict=True)
+        frame = frame.mul(np.array(scales), axis=0)
+        frame["unit"] = list(units)
+        parts = [parse_label(lb) for lb in labels]
+        frame.index = pd.MultiIndex.from_arrays([[b for b, _ in parts], [c for _, c in parts]],
+                                                names=["body", "component"])
         return frame
 
     def spectrum(self, label: str, transient: float | None = None, nperseg: int | None = None
@@ -172,7 +175,7 @@ class ResponseResult:
         if self.force is not None:
             data["force"] = (("time", "dof"), self.force, {"units": "N or N*m"})
         return xr.Dataset(data, coords={"time": ("time", self.time, {"units": "s"}),
-                                        "dof": list(self.dofs), "load": list(RESULTANT_NAMES)},
+                                        "dof": list(self.dofs), "load": list(LOAD_NAMES)},
                           attrs=dict(self.attrs))
 
     def to_netcdf(self, path) -> None:
@@ -189,20 +192,20 @@ class ResponseResult:
         rows = max(1, min(len(self.time), 4096))
         n = len(self.dofs)
         with atomic_path(path) as tmp, h5netcdf.File(tmp, "w") as f:
-            f.dimensions = {"time": len(self.time), "dof": n, "load": len(RESULTANT_NAMES)}
+            f.dimensions = {"time": len(self.time), "dof": n, "load": len(LOAD_NAMES)}
             for name, values, units in (("time", self.time, "s"),):
                 var = f.create_variable(name, (name,), data=values)
                 var.attrs["units"] = units
             f.create_variable("dof", ("dof",), dtype=h5py.string_dtype(), data=np.array(self.dofs, dtype=object))
             f.create_variable("load", ("load",), dtype=h5py.string_dtype(),
-                              data=np.array(RESULTANT_NAMES, dtype=object))
+                              data=np.array(LOAD_NAMES, dtype=object))
             arrays = [("displacement", self.displacement, "m or rad"), ("velocity", self.velocity, "m/s or rad/s")]
             if self.force is not None:
                 arrays.append(("force", self.force, "N or N*m"))
             for name, values, units in arrays:
                 var = f.create_variable(name, ("time", "dof"), data=values, chunks=(rows, n))
                 var.attrs["units"] = units
-            var = f.create_variable("loads", ("time", "load"), data=self.loads, chunks=(rows, len(RESULTANT_NAMES)))
+            var = f.create_variable("loads", ("time", "load"), data=self.loads, chunks=(rows, len(LOAD_NAMES)))
             var.attrs["units"] = "N or N*m"
             var.attrs["long_name"] = "cutting loads F_L T_L M_X M_Y F_X F_Y"
             var = f.create_variable("static", ("dof",), data=self.static)
@@ -218,15 +221,14 @@ def _stats(x: np.ndarray, labels: list[str]) -> pd.DataFrame:
                         index=pd.Index(labels, name="dof"))
 
 
-def _radial_pairs(dofs: Sequence[str]) -> dict[str, tuple[int, int]]:
-    pairs = {}
-    # splits are left out: their tau carries the drive's rigid-rotation excursion a_L * rz
-    for a_name, b_name in (("x", "y"), ("h", "v")):
-        for i, label in enumerate(dofs):
-            body, dof = label.split(".")
-            if dof == a_name and f"{body}.{b_name}" in dofs:
-                pairs[body] = (i, dofs.index(f"{body}.{b_name}"))
-    return pairs
+def _radial_columns(dofs: Sequence[str]) -> dict[str, list[int]]:
+    """Matrix columns of each body's radial DOFs, for the bodies that have them."""
+    out = {}
+    for body in bodies_of(dofs):
+        radial = radial_dofs(body, dofs)
+        if radial:
+            out[body] = [dofs.index(label) for label in radial]
+    return out
 
 
 def check_step(tbm: TBMModel, dt: float, *, force_dt: bool = False) -> None:

@@ -18,9 +18,6 @@ from tbmdyn.excitation.cutters import (
 )
 from tbmdyn.excitation.geology import FaceZones, Fluctuation
 from tbmdyn.excitation.loads import (
-    CENTER_DOFS,
-    RESULTANT_NAMES,
-    SPLIT_DOFS,
     BodyLoads,
     CutterLoads,
     SeriesLoads,
@@ -29,9 +26,6 @@ from tbmdyn.excitation.loads import (
 )
 
 __all__ = [
-    "CENTER_DOFS",
-    "RESULTANT_NAMES",
-    "SPLIT_DOFS",
     "BodyLoads",
     "CutterForces",
     "CutterLayout",

@@ -68,9 +68,8 @@ from tbmdyn.excitation.cutters import CutterLayout, layout_for, split_azimuths
 from tbmdyn.excitation.geology import FaceZones, Fluctuation, grid_position
 from tbmdyn.machine.derived import derive
 from tbmdyn.machine.schema import Machine
-from tbmdyn.model.tbm import CENTER_DOFS, SPLIT_DOFS
+from tbmdyn.model.labels import CENTER_DOFS, LOAD_NAMES, SPLIT_DOFS
 
-RESULTANT_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
 MEAN_SAMPLES_PER_REV = 7200
 """Samples of one revolution averaged by :meth:`CutterLoads.mean_loads`."""
 
@@ -422,14 +421,14 @@ class CutterLoads:
 
 # --- measured series -------------------------------------------------------------------------
 
-SERIES_COLUMNS = ("t", *RESULTANT_NAMES)
+SERIES_COLUMNS = ("t", *LOAD_NAMES)
 _CENTER_FROM_RESULTANT = (4, 5, 0, 2, 3, 1)  # center x y z rx ry rz <- -F_X -F_Y -F_L -M_X -M_Y -T_L
 
 
 def read_series_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read ``t,F_L,T_L,M_X,M_Y,F_X,F_Y`` (header required, any column order, SI units).
 
-    Returns ``(t, values)`` with ``values`` (n, 6) in :data:`RESULTANT_NAMES` order. Blank lines
+    Returns ``(t, values)`` with ``values`` (n, 6) in :data:`LOAD_NAMES` order. Blank lines
     and ``#`` lines are skipped; every problem raises :class:`InputError` naming the file and line.
     """
     table = read_csv_table(path, "load series", required=SERIES_COLUMNS)

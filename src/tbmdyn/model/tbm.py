@@ -21,6 +21,7 @@ from tbmdyn.errors import InputError
 from tbmdyn.machine.derived import Derived, derive
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.bearing import BearingStiffness, linearized_bearing
+from tbmdyn.model.labels import CENTER_DOFS, PINION_DOFS, SPLIT_DOFS, body_group, parse_label
 from tbmdyn.model.system import (
     Body,
     LinearLink,
@@ -37,10 +38,6 @@ from tbmdyn.model.system import (
 AXIAL_SPRING_AZIMUTHS_DEG = (0.0, 90.0, 180.0, 270.0)
 """The center-ring and ring-shell axial stiffness is split into four springs of k/4 at r_br."""
 
-CENTER_DOFS = ("x", "y", "z", "rx", "ry", "rz")
-"""DOFs of the cutterhead center block (and of the ring gear), in matrix order."""
-SPLIT_DOFS = ("tau", "mu", "z")
-"""DOFs of a split: tangential, radial ("normal") and axial, in matrix order."""
 
 EZ = (0.0, 0.0, 1.0)
 EX = (1.0, 0.0, 0.0)
@@ -84,12 +81,12 @@ class TBMModel:
         sense = 1.0 if self.machine.drive.ring_gear == "internal" else -1.0
         a_l = self.machine.cutterhead.split_radius
         for i, label in enumerate(self.dofs):
-            body, dof = label.split(".")
+            body, dof = parse_label(label)
             if label in ("center.rz", "ring.rz"):
                 q[i] = 1.0
-            elif body.startswith("split") and dof == "tau":
+            elif body_group(body) == "split" and dof == "tau":
                 q[i] = a_l
-            elif body.startswith(("pinion", "motor")) and dof == "rz":
+            elif body_group(body) in ("pinion", "motor") and dof == "rz":
                 q[i] = sense * ratio
         return q
 
@@ -124,7 +121,8 @@ def tbm_bodies(machine: Machine, d: Derived) -> list[Body]:
     r_center = pinion_center_radius(machine, d)
     for j, az in enumerate(drive.pinion_azimuths_deg, start=1):
         bodies.append(Body.polar(f"pinion{j}", math.radians(az), r_center, drive.pinion_mass,
-                                 {"h": "tangential", "v": "radial", "rz": "spin"}, d.pinion_inertia))
+                                 dict(zip(PINION_DOFS, ("tangential", "radial", "spin"), strict=True)),
+                                 d.pinion_inertia))
     for j, az in enumerate(drive.pinion_azimuths_deg, start=1):
         bodies.append(Body.polar(f"motor{j}", math.radians(az), r_center, 0.0, {"rz": "spin"},
                                  drive.motor_inertia))
