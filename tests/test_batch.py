@@ -10,8 +10,8 @@ import xarray as xr
 from tbmdyn import api
 from tbmdyn.analysis import newmark as nm
 from tbmdyn.analysis import response as rs
-from tbmdyn.analysis import sweep as sw
 from tbmdyn.machine.loader import load_machine
+from tbmdyn.studies import sweep as sw
 
 N = 9
 STEPS = 700

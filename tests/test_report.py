@@ -19,6 +19,7 @@ import pytest
 from tbmdyn import api
 from tbmdyn.output import plots
 from tbmdyn.output import report as rpt
+from tbmdyn.style import save_figure
 
 CHROMIUM = Path("/usr/bin/chromium")
 REQUIRED_SECTIONS = ["machine", "modal-analysis", "resonance", "time-response",
@@ -306,7 +307,7 @@ def test_failing_simulation_becomes_a_warning(monkeypatch, modal_report) -> None
 
 def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
                                                     modal_report) -> None:
-    studies = pytest.importorskip("tbmdyn.analysis.studies")
+    import tbmdyn.studies as studies
     calls = []
 
     class Result:
@@ -320,15 +321,15 @@ def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
     def fake(name, machine, out_dir):
         calls.append(name)
         fig = plots.plot_campbell(modal_report.campbell, modal_report.modes)
-        plots.save_figure(fig, out_dir, name)
+        save_figure(fig, out_dir, name)
         (Path(out_dir) / f"{name}.csv").write_text("a,b\n1,2\n", encoding="utf-8")
         return Result()
 
     monkeypatch.setattr(studies, "run_study", fake)
     page = rpt._Page(tmp_path)
     text, status = rpt._studies_section(page, modal_report.tbm.machine, [])
-    assert calls == list(rpt.STUDY_NAMES) and status == "ok"
-    for name in rpt.STUDY_NAMES:
+    assert calls == list(studies.STUDIES) and status == "ok"
+    for name in studies.STUDIES:
         assert f'src="studies/{name}/{name}.svg"' in text
         assert f'id="study-{name}-findings"' in text
 
@@ -368,7 +369,7 @@ def test_copying_the_folder_keeps_it_working(report_dir: Path, tmp_path: Path) -
 
 def test_a_study_that_does_not_apply_leaves_the_others(tmp_path: Path, monkeypatch, modal_report) -> None:
     # e.g. the mass-ratio study on a machine without four splits: it used to abort the whole report
-    studies = pytest.importorskip("tbmdyn.analysis.studies")
+    import tbmdyn.studies as studies
     from tbmdyn.errors import InputError
 
     def fake(name, machine, out_dir):
@@ -380,4 +381,4 @@ def test_a_study_that_does_not_apply_leaves_the_others(tmp_path: Path, monkeypat
     warnings: list[str] = []
     text, status = rpt._studies_section(rpt._Page(tmp_path), modal_report.tbm.machine, warnings)
     assert status == "partial" and len(warnings) == 1 and "four-split" in warnings[0]
-    assert "four-split" in text and text.count('class="scroll"') == len(rpt.STUDY_NAMES) - 1
+    assert "four-split" in text and text.count('class="scroll"') == len(studies.STUDIES) - 1

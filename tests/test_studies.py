@@ -7,12 +7,12 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from tbmdyn.analysis import studies as st
-from tbmdyn.analysis.optimize import optimize, parse_bounds
-from tbmdyn.analysis.sweep import case_machine
 from tbmdyn.cli import app
 from tbmdyn.errors import InputError
 from tbmdyn.machine.loader import load_machine
+from tbmdyn.studies import paper as st
+from tbmdyn.studies.optimize import optimize, parse_bounds
+from tbmdyn.studies.sweep import case_machine
 
 runner = CliRunner()
 SHORT = {"duration": 1.0, "transient": 0.3, "replicates": 1, "quick": True}

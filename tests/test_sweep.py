@@ -15,10 +15,10 @@ from typer.testing import CliRunner
 
 from helpers import one_line_error
 from tbmdyn import api
-from tbmdyn.analysis import sweep as sw
 from tbmdyn.cli import app
 from tbmdyn.errors import InputError
 from tbmdyn.machine.loader import load_machine
+from tbmdyn.studies import sweep as sw
 
 runner = CliRunner()
 VENV_BIN = Path(sys.executable).parent
@@ -162,7 +162,7 @@ def test_the_lock_excludes_a_sweep_in_another_process_and_through_a_symlink(mach
     release = tmp_path / "release"
     env = {**os.environ, "TBMDYN_TEST_RELEASE": str(release),
            "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])}
-    code = ("from tbmdyn.analysis import sweep as sw; from tbmdyn.machine.loader import load_machine;"
+    code = ("from tbmdyn.studies import sweep as sw; from tbmdyn.machine.loader import load_machine;"
             "import test_sweep as t; m = load_machine();"
             f"sw.run_sweep(m, sw.build_cases(m, ['operation.speed_rpm=4']), ['freq:2'], {str(store)!r},"
             " jobs=1, progress=False, evaluator=t.blocking_evaluator)")

@@ -74,8 +74,8 @@ def init(output: Annotated[Path, typer.Option("--output", "-o", help="file to wr
          force: Annotated[bool, typer.Option(help="overwrite an existing file")] = False,
          config: ConfigOpt = None, set_: SetOpt = None) -> None:
     """Write the machine (default: the built-in one) as an editable, commented TOML file."""
+    from tbmdyn.files import check_output_file, write_text_atomic
     from tbmdyn.machine.describe import commented_toml
-    from tbmdyn.output.files import check_output_file, write_text_atomic
 
     check_output_file(output)
     if output.exists() and not force:
@@ -171,7 +171,7 @@ def matrices(output: Annotated[Path, typer.Option("--output", "-o", help=".npz o
     import numpy as np
 
     from tbmdyn import api
-    from tbmdyn.output.files import atomic_path
+    from tbmdyn.files import atomic_path
 
     suffix = output.suffix.lower()
     if suffix not in (".npz", ".mat"):
@@ -236,7 +236,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
              summary_json: Annotated[Path | None, typer.Option(help="write the summary as JSON")] = None) -> None:
     """Newmark time response through the machine's loads; prints a per-body summary."""
     from tbmdyn import api
-    from tbmdyn.output.files import check_output_file
+    from tbmdyn.files import check_output_file
 
     machine = _machine(config, set_)
     check_seed(seed)
@@ -261,7 +261,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
     result.to_netcdf(output)
     table = result.body_summary(transient)
     if summary_json is not None:
-        from tbmdyn.output.files import write_text_atomic
+        from tbmdyn.files import write_text_atomic
 
         doc = {"seed": result.attrs["seed"], "transient_s": transient if transient is not None
                else result.default_transient(), "units": "mm or mrad",
@@ -314,7 +314,7 @@ class _Progress:
             self._bar.stop()
 
 
-# --- parameter studies: sweep, study, optimize (tbmdyn.analysis.sweep / studies / optimize) ---
+# --- parameter studies: sweep, study, optimize (tbmdyn.studies.sweep / studies / optimize) ---
 
 JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="local worker processes (default: all "
                                              "cores; 1: in this process)")]
@@ -345,7 +345,7 @@ def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a 
           overwrite: Annotated[bool, typer.Option(help="discard an existing store")] = False,
           config: ConfigOpt = None, set_: SetOpt = None) -> None:
     """Sweep parameters over a grid or a list of cases; rerun the same command to resume."""
-    from tbmdyn.analysis import sweep as sw
+    from tbmdyn.studies import sweep as sw
 
     machine = _machine(config, set_)
     check_seed(seed)
@@ -396,7 +396,7 @@ def study(name: Annotated[str, typer.Argument(help="mass-ratio, speed, layout, m
     """The paper's parameter studies (MODEL.md §11), each beside the paper's finding."""
     from rich.table import Table
 
-    from tbmdyn.analysis.studies import run_studies
+    from tbmdyn.studies.paper import run_studies
 
     machine = _machine(config, set_)
     results = run_studies(name, machine, output, duration=duration, transient=transient, dt=dt, seed=seed,
@@ -431,7 +431,7 @@ def optimize(parameter: Annotated[str, typer.Option("--parameter", help="machine
              jobs: JobsOpt = None, as_json: JsonOpt = False, config: ConfigOpt = None,
              set_: SetOpt = None) -> None:
     """Design optimum of one parameter (bounded Brent search) with its spread over load seeds."""
-    from tbmdyn.analysis.optimize import optimize as run_optimize
+    from tbmdyn.studies.optimize import optimize as run_optimize
 
     machine = _machine(config, set_)
     result = run_optimize(machine, parameter, bounds, metric, maximize=maximize, xatol=xatol, maxiter=maxiter,

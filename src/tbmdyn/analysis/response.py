@@ -187,7 +187,7 @@ class ResponseResult:
         import h5netcdf
         import h5py
 
-        from tbmdyn.output.files import atomic_path
+        from tbmdyn.files import atomic_path
 
         rows = max(1, min(len(self.time), 4096))
         n = len(self.dofs)

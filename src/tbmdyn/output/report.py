@@ -13,7 +13,7 @@ deleted after). An interrupted run leaves the earlier report untouched and no ha
 command never deletes a folder it did not write.
 
 Optional parts: the time response uses :func:`tbmdyn.api.simulate` and the studies
-:func:`tbmdyn.analysis.studies.run_study`; when those are not importable (or fail) their section
+:func:`tbmdyn.studies.paper.run_study`; when those are not importable (or fail) their section
 says why and the rest of the report is still written.
 """
 
@@ -63,7 +63,6 @@ SECTION_IDS = {
 }
 """Stable ``id`` of every ``<h2>`` and its title (``parameter-studies`` only with studies)."""
 
-STUDY_NAMES = ("mass-ratio", "speed", "layout", "motor-shaft")
 EXPORT_FORMATS = ("mat",)
 N_MODE_SHAPES = 6
 
@@ -357,7 +356,7 @@ class _Page:
         return rel
 
     def figure(self, fig, stem: str, caption: str, alt: str, data: Sequence[str] = ()) -> str:
-        from tbmdyn.output.plots import save_figure
+        from tbmdyn.style import save_figure
 
         t0 = _time.perf_counter()
         save_figure(fig, self.root / "figures", stem)
@@ -593,14 +592,11 @@ def _time_section(page: _Page, td: _TimeData | None, reason: str, report,
 
 
 def _studies_section(page: _Page, machine, warnings: list[str]) -> tuple[str, str]:
-    try:
-        from tbmdyn.analysis.studies import run_study
-    except ImportError as exc:
-        reason = f"parameter studies unavailable: tbmdyn.analysis.studies is not importable ({exc})"
-        return _unavailable(reason), reason
+    from tbmdyn.studies import STUDIES, run_study
+
     parts = ["<p>The paper's four parameter studies (MODEL.md §11), each run on this machine.</p>"]
     status = "ok"
-    for name in STUDY_NAMES:
+    for name in STUDIES:
         out = page.root / "studies" / name
         out.mkdir(parents=True)
         parts.append(f'<h3 id="study-{name}">Study: {name}</h3>')

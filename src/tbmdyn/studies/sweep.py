@@ -1051,7 +1051,7 @@ class _Table:
         return xr.Dataset(data, coords=coords, attrs=dict(self.attrs))
 
     def write(self, path: Path) -> None:
-        from tbmdyn.output.files import atomic_path
+        from tbmdyn.files import atomic_path
 
         ds = self.dataset()
         with atomic_path(path) as tmp:
@@ -1250,7 +1250,7 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
              "config": commented_toml(machine), "tbmdyn_version": __version__, "runs": 1}
     table = _Table(list(cases), metrics, seeds, attrs)
 
-    from tbmdyn.output.files import ensure_writable_dir
+    from tbmdyn.files import ensure_writable_dir
 
     ensure_writable_dir(store.parent if str(store.parent) else Path("."))
     with _store_lock(store):

@@ -1,6 +1,6 @@
 """The paper's four parameter studies (MODEL.md §11), each beside the paper's finding (§12).
 
-``run_study(name, machine, out_dir)`` runs one study as a sweep (:mod:`tbmdyn.analysis.sweep`,
+``run_study(name, machine, out_dir)`` runs one study as a sweep (:mod:`tbmdyn.studies.sweep`,
 so it runs in parallel and resumes) and writes into ``out_dir``:
 
 * ``NAME.nc`` - the sweep store (every case, its seed, status and metrics, SI units);
@@ -39,15 +39,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tbmdyn.analysis.sweep import (
+from tbmdyn.errors import InputError, check_seed
+from tbmdyn.machine.schema import PAPER_PINION_AZIMUTHS_DEG, Machine
+from tbmdyn.studies.sweep import (
     CUTTERHEAD_TOTAL_MASS,
     Case,
     SweepResult,
     run_sweep,
     toml_value,
 )
-from tbmdyn.errors import InputError, check_seed
-from tbmdyn.machine.schema import PAPER_PINION_AZIMUTHS_DEG, Machine
 
 __all__ = [
     "ENGINEERING_SPEEDS_RPM",
@@ -345,7 +345,7 @@ def _shaft_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
 
 
 def _palette() -> dict[str, str]:
-    from tbmdyn.output.plots import OKABE_ITO
+    from tbmdyn.style import OKABE_ITO
 
     return OKABE_ITO
 
@@ -558,10 +558,10 @@ def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: flo
     ``duration``: machine time per case (None: 10 s; the speed study: at least one revolution
     after the transient); ``transient``: seconds skipped (default 1 s); ``replicates``: load
     seeds per case; ``quick``: fewer values (Table 5 rows only, speeds 1-7 rpm in 1 rpm steps
-    plus the engineering speeds). Execution options as :func:`tbmdyn.analysis.sweep.run_sweep`.
+    plus the engineering speeds). Execution options as :func:`tbmdyn.studies.sweep.run_sweep`.
     """
     from tbmdyn import api
-    from tbmdyn.output.files import ensure_writable_dir, write_text_atomic
+    from tbmdyn.files import ensure_writable_dir, write_text_atomic
 
     spec = _spec(name)
     if replicates < 1:
@@ -592,7 +592,7 @@ def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: flo
     csv_path = out / f"{name}.csv"
     write_text_atomic(csv_path, data.to_csv(), key="--output")
     files["csv"] = csv_path
-    from tbmdyn.output.plots import save_figure
+    from tbmdyn.style import save_figure
 
     fig = spec.figure(summary, spec, machine)
     files.update({f"figure_{k}": v for k, v in save_figure(fig, out, name, formats=("png", "svg")).items()})
@@ -611,7 +611,7 @@ def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: flo
 def run_studies(names: str | Sequence[str], machine: Machine, out_dir: str | Path, **kwargs: Any
                 ) -> list[StudyResult]:
     """Run several studies (``"all"``: the four); also writes ``findings.md`` with every table."""
-    from tbmdyn.output.files import write_text_atomic
+    from tbmdyn.files import write_text_atomic
 
     if isinstance(names, str):
         names = list(STUDIES) if names == "all" else [names]

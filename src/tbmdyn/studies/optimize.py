@@ -1,7 +1,7 @@
 """Design optimum of one parameter: bounded minimization of a sweep metric, with its uncertainty.
 
 ``optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z")`` minimizes the metric (any
-``--metric`` of :mod:`tbmdyn.analysis.sweep`) over the parameter (a machine path or a
+``--metric`` of :mod:`tbmdyn.studies.sweep`) over the parameter (a machine path or a
 pseudo-parameter such as ``mass-fraction``, the center block's share of the 64 000 kg cutterhead)
 with :func:`scipy.optimize.minimize_scalar` (``method="bounded"``, Brent). Every evaluation of a
 fit uses the same load seed (common random numbers), so the objective is a deterministic function
@@ -28,7 +28,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tbmdyn.analysis.sweep import (
+from tbmdyn.errors import InputError, check_seed
+from tbmdyn.machine.schema import Machine
+from tbmdyn.studies.sweep import (
     DEFAULT_TRANSIENT,
     Metric,
     _check_path,
@@ -41,8 +43,6 @@ from tbmdyn.analysis.sweep import (
     make_case,
     parse_metric,
 )
-from tbmdyn.errors import InputError, check_seed
-from tbmdyn.machine.schema import Machine
 
 __all__ = ["PAPER_OPTIMA", "OptimizeResult", "optimize", "parse_bounds"]
 
