@@ -31,8 +31,8 @@ SCALES = (1.0, 0.6, 1.4, 0.8, 1.2, 0.7, 1.3, 0.9)
 
 
 def _machines(count: int):
-    from tbmdyn.analysis.sweep import case_machine
     from tbmdyn.api import build, load_machine
+    from tbmdyn.studies.sweep import case_machine
 
     base = load_machine()
     k = base.drive.motor_shaft_stiffness

@@ -1,4 +1,4 @@
-"""Load generation throughput (MODEL.md §8): cutter loads for a 60 s run at dt = 1e-4.
+"""Load generation throughput (docs/model.md §8): cutter loads for a 60 s run at dt = 1e-4.
 
 The time integration calls ``CutterLoads.body_loads`` in chunks of 65 536 times; this times the
 same pattern (6e5 steps) for the default machine and layout (52 cutters, soft-over-hard face,

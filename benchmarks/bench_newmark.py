@@ -1,7 +1,7 @@
 """Newmark core speed: tbmdyn's numba kernel vs a plain numpy loop vs OpenSeesPy.
 
 System: the default machine's 64-DOF matrices with its 8 gear meshes all time-varying (the
-rectangular mesh-stiffness wave of MODEL.md §4) when :mod:`tbmdyn.model.tbm` can build it, else
+rectangular mesh-stiffness wave of docs/model.md §4) when :mod:`tbmdyn.model.tbm` can build it, else
 a seeded random SPD 64-DOF system with 8 rank-one mesh terms. All three integrators use
 average acceleration (gamma = 1/2, beta = 1/4) with the same dt; timings are the best of a few
 repeats in this one process, on one core.

@@ -17,7 +17,7 @@ TRANSIENT_S = 1.0
 
 
 def _rate(machine, cases, metrics, store: Path, jobs: int) -> tuple[float, float]:
-    from tbmdyn.analysis.sweep import run_sweep
+    from tbmdyn.studies.sweep import run_sweep
 
     t0 = time.perf_counter()
     res = run_sweep(machine, cases, metrics, store, duration=DURATION_S, transient=TRANSIENT_S, seed_mode="common",
@@ -29,8 +29,8 @@ def _rate(machine, cases, metrics, store: Path, jobs: int) -> tuple[float, float
 
 def run() -> list[dict]:
     from tbmdyn import api
-    from tbmdyn.analysis.studies import SPECS, study_cases
     from tbmdyn.machine.loader import load_machine
+    from tbmdyn.studies.paper import SPECS, study_cases
 
     machine = load_machine()
     api.simulate(machine, duration=0.05)  # the numba kernel compiled (or loaded from its cache) first

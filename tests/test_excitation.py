@@ -1,4 +1,4 @@
-"""Cutter loads (MODEL.md §8): CSM forces, layout, geology, fluctuation, loads on the bodies."""
+"""Cutter loads (docs/model.md §8): CSM forces, layout, geology, fluctuation, loads on the bodies."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def default_loads() -> CutterLoads:
 # --- CSM ---------------------------------------------------------------------------------------
 
 def test_csm_sanity_figure():
-    # MODEL.md §8 check (Rostami's CSM for a 17-inch disc): R = 0.2159 m, T = 0.02 m,
+    # docs/model.md §8 check (Rostami's CSM for a 17-inch disc): R = 0.2159 m, T = 0.02 m,
     # S = 0.085 m, p = 6 mm, 150/12.5 MPa -> F_n ~ 262 kN, F_r ~ 31 kN. By hand: phi = 0.2363 rad,
     # P0 = 2.12*(0.085*150e6^2*12.5e6/(0.2363*sqrt(0.2159*0.02)))^(1/3) = 245 MPa, psi = -0.0545,
     # F_t = P0*phi*R*T/(1+psi) = 264 kN, F_n = F_t*cos(phi/2), F_r = F_t*sin(phi/2).
@@ -204,7 +204,7 @@ def test_tilted_gauge_cutters_penetrate_the_inclined_profile(default_loads):
 
 
 def _reference_resultants(loads: CutterLoads, t: np.ndarray):
-    """Plain-numpy resultants from MODEL.md §8's sums, and the cutters' zone and body."""
+    """Plain-numpy resultants from docs/model.md §8's sums, and the cutters' zone and body."""
     lay = loads.layout
     theta = lay.phase[None, :] + loads.omega * t[:, None]
     y = lay.radius * np.sin(theta)

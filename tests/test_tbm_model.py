@@ -144,7 +144,7 @@ def test_external_ring_gear_rotates_pinions_backwards():
 
 
 def test_mesh_vectors_reproduce_the_base_radius_terms(tbm):
-    """delta_j = r_bp theta_p - r_bg theta_g + translations (MODEL.md §4)."""
+    """delta_j = r_bp theta_p - r_bg theta_g + translations (docs/model.md §4)."""
     g = tbm.mesh_vectors[0]
     d = tbm.derived
     assert g[tbm.matrices.index("pinion1.rz")] == pytest.approx(d.pinion_base_radius, rel=1e-12)

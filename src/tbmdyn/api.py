@@ -54,7 +54,7 @@ class ModalReport:
         return self.modes.frequencies_hz
 
     def to_json_dict(self, n_modes: int | None = None) -> dict[str, Any]:
-        """The document of INTERFACE.md (``tbmdyn modal --json``)."""
+        """The document of docs/formats.md (``tbmdyn modal --json``)."""
         ring = self.gears.loc["ring gear"]
         pinion = self.gears.loc["pinion"]
         return {

@@ -1,4 +1,4 @@
-"""The ``tbmdyn`` command line (INTERFACE.md). Every command takes ``-c FILE`` and ``--set``.
+"""The ``tbmdyn`` command line (docs/formats.md). Every command takes ``-c FILE`` and ``--set``.
 
 Exit status: 0 success, 2 bad input (one line naming file, key and reason), 1 internal failure.
 """
@@ -393,7 +393,7 @@ def study(name: Annotated[str, typer.Argument(help="mass-ratio, speed, layout, m
           jobs: JobsOpt = None, workers: WorkersOpt = None, scheduler: SchedulerOpt = None,
           overwrite: Annotated[bool, typer.Option(help="discard existing study stores")] = False,
           config: ConfigOpt = None, set_: SetOpt = None) -> None:
-    """The paper's parameter studies (MODEL.md §11), each beside the paper's finding."""
+    """The paper's parameter studies (docs/model.md §11), each beside the paper's finding."""
     from rich.table import Table
 
     from tbmdyn.studies.paper import run_studies

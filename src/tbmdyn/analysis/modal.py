@@ -1,4 +1,4 @@
-"""Modal analysis (MODEL.md §10): all modes, rigid flags, energy distribution, class labels.
+"""Modal analysis (docs/model.md §10): all modes, rigid flags, energy distribution, class labels.
 
 Solves the dense generalized symmetric eigenproblem ``K phi = w^2 M phi`` (LAPACK via
 :func:`scipy.linalg.eigh`), modes mass-normalized (``phi^T M phi = 1``). The kinetic-energy
@@ -126,7 +126,7 @@ class ModalResult:
         )
 
     def mode_records(self, n: int | None = None) -> list[dict]:
-        """JSON-ready records per mode (INTERFACE.md ``modes``)."""
+        """JSON-ready records per mode (docs/formats.md ``modes``)."""
         count = self.n_modes if n is None else min(n, self.n_modes)
         by_body, by_dof, by_class = self.energy_by_body, self.energy_by_dof, self.energy_by_class
         out = []
@@ -158,7 +158,7 @@ def modal_analysis(matrices: Matrices) -> ModalResult:
 def stiffness_sensitivity(modes: ModalResult, matrices: Matrices) -> pd.DataFrame:
     """Logarithmic sensitivity of each natural frequency to each link stiffness, ``d f / d ln k``.
 
-    From ``d w / d p = phi^T (dK/dp - w^2 dM/dp) phi / (2 w)`` (MODEL.md §10) with
+    From ``d w / d p = phi^T (dK/dp - w^2 dM/dp) phi / (2 w)`` (docs/model.md §10) with
     ``dK/dk_l = g_l g_l^T``: ``d f_k / d ln k_l = f_k * k_l (g_l . phi_k)^2 / (2 w_k^2)``, i.e. half
     the frequency times the share of the mode's strain energy stored in link l (the shares of a
     mode sum to one). Rows: modes (from 1); columns: link names; rigid modes are zero. Units: Hz.

@@ -1,6 +1,6 @@
 """Fast Newmark-beta integration of a linear system with a time-varying low-rank mesh stiffness.
 
-The equation of motion, written about a static equilibrium ``x_s`` (MODEL.md §4, §9), is::
+The equation of motion, written about a static equilibrium ``x_s`` (docs/model.md §4, §9), is::
 
     M y'' + C y' + K(t) y = f(t) - sum_j dk_j(t) p_j g_j + sum_j k_j(t) e_j(t) g_j
 

@@ -1,4 +1,4 @@
-"""Excitation frequencies and the resonance (Campbell) check (MODEL.md §10, paper Table 4).
+"""Excitation frequencies and the resonance (Campbell) check (docs/model.md §10, paper Table 4).
 
 Excitation orders are multiples of the cutterhead rotation frequency n/60: 1x (unbalance),
 cutter passing (``arms`` x: a face point is passed by each spiral arm), gear mesh (Z_g x) and

@@ -1,8 +1,8 @@
-"""Time response of a machine (MODEL.md §7-§9): loads, drive control, mesh, Newmark, summary.
+"""Time response of a machine (docs/model.md §7-§9): loads, drive control, mesh, Newmark, summary.
 
 The motion is integrated about the static equilibrium ``x_s`` under the mean loads, so the large
 static offset costs no digits: ``x = x_s + y``. The speed controller of each motor,
-``T_m = T_m0 - c_e dtheta_m/dt - k_e theta_m`` (MODEL.md §7), is linear in the state and enters
+``T_m = T_m0 - c_e dtheta_m/dt - k_e theta_m`` (docs/model.md §7), is linear in the state and enters
 exactly as a spring ``k_e`` and dashpot ``c_e`` from each motor to ground; ``T_m0`` balances the
 mean load torque, so the rigid rotation does not drift. Rotational DOFs are vibration angles
 relative to the rigid rotation at the set speed.

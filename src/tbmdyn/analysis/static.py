@@ -1,4 +1,4 @@
-"""Static deflection under mean loads with the free drive rotation balanced (MODEL.md §7).
+"""Static deflection under mean loads with the free drive rotation balanced (docs/model.md §7).
 
 The torsional chain (motors-pinions-ring-cutterhead) has a rigid mode, so K is singular. The
 motors supply the torque that balances the load torque on that mode, ``T_m0`` per motor

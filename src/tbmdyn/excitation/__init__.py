@@ -1,4 +1,4 @@
-"""Excitation of the host system: disc cutter loads (MODEL.md §8).
+"""Excitation of the host system: disc cutter loads (docs/model.md §8).
 
 * :mod:`~tbmdyn.excitation.cutters` - cutter layout (generated default, CSV reader), body assignment;
 * :mod:`~tbmdyn.excitation.csm`     - Rostami's CSM disc cutter forces;

@@ -1,4 +1,4 @@
-"""Disc cutter forces by the Colorado School of Mines (CSM) model of Rostami (MODEL.md §8).
+"""Disc cutter forces by the Colorado School of Mines (CSM) model of Rostami (docs/model.md §8).
 
 For a disc of radius R, tip width T, spacing S and penetration p per revolution, in rock of
 compressive strength sigma_c and tensile strength sigma_t (all SI: m, Pa, N)::
@@ -11,7 +11,7 @@ compressive strength sigma_c and tensile strength sigma_t (all SI: m, Pa, N)::
     F_r = F_t*sin(phi/2)                                    rolling force
 
 The expression inside the cube root is a stress cubed, so the formula holds in any consistent
-unit system (it is usually written in mm and MPa). The check of MODEL.md §8: 17-inch disc
+unit system (it is usually written in mm and MPa). The check of docs/model.md §8: 17-inch disc
 (R = 0.2159 m), T = 0.02 m, S = 0.085 m, p = 6 mm, 150 / 12.5 MPa gives F_n = 262 kN,
 F_r = 31 kN.
 """

@@ -1,7 +1,7 @@
 """Disc cutter layout of the cutterhead: the default generated layout and the CSV reader.
 
 A layout is a list of cutters, each with its track radius ``r`` (m), its azimuth at t = 0
-(``phase``, rad, from +X towards +Y, MODEL.md §1), its tilt (rad; gauge cutters lean outwards on
+(``phase``, rad, from +X towards +Y, docs/model.md §1), its tilt (rad; gauge cutters lean outwards on
 the curved periphery of the face profile, 0 for the others) and its kind (``center``, ``face``,
 ``gauge``). All cutter tips are taken in the face plane z = 0 (axial set-back of the gauge cutters
 on the profile is not modelled, like the axial lever arms of the rest of the model).
@@ -10,7 +10,7 @@ Which body carries a cutter
 ---------------------------
 A cutter at ``r < a_L`` (``cutterhead.split_radius``) sits on the center block. A cutter at
 ``r >= a_L`` sits on a split; in the machine model the splits are bodies at *fixed* azimuths
-(MODEL.md §2: the model is a small-motion model about the rotating state, and "split i" is the
+(docs/model.md §2: the model is a small-motion model about the rotating state, and "split i" is the
 split currently at azimuth psi_i). We therefore assign a split cutter to the split whose sector
 contains its **current** azimuth ``theta_k(t) = phase_k + Omega*t``; sectors are centred on
 ``split_azimuths_deg`` and bounded half-way between neighbouring splits (nearest split azimuth,

@@ -1,8 +1,8 @@
 """The rock at the face: zones by elevation, and the random fluctuation of cutter forces.
 
-Zones (MODEL.md §8)
+Zones (docs/model.md §8)
 -------------------
-The face is divided into zones by elevation ``y`` (m, Y up from the tunnel axis, MODEL.md §1),
+The face is divided into zones by elevation ``y`` (m, Y up from the tunnel axis, docs/model.md §1),
 each ``[bottom, top)`` with its ``ucs``/``uts``. A cutter at radius ``r`` and current azimuth
 ``theta`` is at ``y = r*sin(theta)`` and takes the *first* listed zone containing ``y``; as the
 cutterhead turns, each cutter passes through the zones. The zones must cover the whole face,

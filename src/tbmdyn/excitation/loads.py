@@ -1,6 +1,6 @@
 """Cutterhead loads on the model's bodies: from the cutters in a geology, or a measured series.
 
-Conventions (MODEL.md §1, §8)
+Conventions (docs/model.md §1, §8)
 -----------------------------
 Cutter k at radius ``r_k`` turns with the cutterhead (+Z spin, from +X towards +Y):
 ``theta_k(t) = phase_k + Omega*t``, ``Omega = 2*pi*speed_rpm/60``. Its tip is at
@@ -19,7 +19,7 @@ rock, so that the total load on the machine is exactly minus them::
     F_X = sum(-F_r*sin(theta) + F_n*sin(tilt)*cos(theta))
     F_Y = sum( F_r*cos(theta) + F_n*sin(tilt)*sin(theta))
 
-(for untilted cutters these are MODEL.md §8's formulas; tilted gauge cutters add their radial
+(for untilted cutters these are docs/model.md §8's formulas; tilted gauge cutters add their radial
 component to F_X, F_Y and contribute only their axial component ``F_n*cos(tilt)`` to F_L and the
 overturning moments).
 
@@ -36,7 +36,7 @@ bolted to it). The center block carries the forces and moments (about the origin
 cutters plus these transferred moments. The generalized loads are then statically equivalent to
 the cutter forces: with the split forces applied at ``a_i``, the total force *and* the total
 moment about the origin, torque included, equal minus the resultants exactly. This matters: the
-drive is a free torsional chain (MODEL.md §7), so the applied torque must be exactly the ``T_L``
+drive is a free torsional chain (docs/model.md §7), so the applied torque must be exactly the ``T_L``
 the motors balance, or the static state would not exist. (Putting on the center block only the
 moments of its own cutters would lose ``sum F_r*(r_k - a_L)`` of the split cutters' torque.)
 
@@ -101,7 +101,7 @@ class BodyLoads:
         return 1 if self.instant else int(self.center.shape[0])
 
     def dof_labels(self) -> list[str]:
-        """Labels of the loaded DOFs (MODEL.md §2): ``split{i}.{tau,mu,z}``, ``center.*``."""
+        """Labels of the loaded DOFs (docs/model.md §2): ``split{i}.{tau,mu,z}``, ``center.*``."""
         return [f"split{i}.{d}" for i in range(1, self.n_splits + 1) for d in SPLIT_DOFS] + [
             f"center.{d}" for d in CENTER_DOFS]
 

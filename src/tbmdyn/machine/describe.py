@@ -151,7 +151,7 @@ def commented_toml(machine: Machine | None = None) -> str:
             note = f"  # {unit + ' ' if unit else ''}{prov} {field.description}".rstrip()
             if value is None and key == "bearing_rollers":
                 lines.append(f"# [{path}]  (uncomment the table to compute the bearing stiffness, "
-                             "MODEL.md §5)")
+                             "docs/model.md §5)")
                 example = BearingRollers()
                 for sub, sub_field in BearingRollers.model_fields.items():
                     sub_value = getattr(example, sub)

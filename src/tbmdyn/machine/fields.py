@@ -1,7 +1,7 @@
 """Building blocks of the machine schema: quantities with units and parameters with provenance.
 
 Every parameter of the machine file is declared with :func:`param`, which records its default,
-its provenance tag (MODEL.md conventions: ``[T1]`` paper Table 1, ``[§3.1]`` paper section,
+its provenance tag (docs/model.md conventions: ``[T1]`` paper Table 1, ``[§3.1]`` paper section,
 ``[lit: ...]``, ``[derived: formula]``, ``[assumed]``, ``[calibrated: ...]``) and a one-line doc.
 Dimensional parameters use :func:`quantity` types, which carry their SI unit.
 """

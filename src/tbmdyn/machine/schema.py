@@ -1,11 +1,11 @@
 """The machine file: every section, every parameter with its default, unit and provenance.
 
-Defaults are the paper's 8.53 m main-beam TBM as specified in MODEL.md. Provenance tags:
+Defaults are the paper's 8.53 m main-beam TBM as specified in docs/model.md. Provenance tags:
 ``[T1]``/``[T2]``/``[T4]``/``[T6]`` paper tables, ``[§x]`` paper sections, ``[lit: ...]`` other
 published sources, ``[derived: ...]`` computed from other values, ``[assumed]`` engineering
 judgement (shown to the user as such), ``[calibrated: ...]`` chosen to reproduce a paper figure.
 
-Frame (MODEL.md §1): Z along the tunnel axis towards the face, X horizontal, Y vertical up.
+Frame (docs/model.md §1): Z along the tunnel axis towards the face, X horizontal, Y vertical up.
 Azimuths are measured from +X towards +Y.
 """
 
@@ -35,7 +35,7 @@ PAPER_PINION_AZIMUTHS_DEG = [26.0, 52.0, 128.0, 154.0, 206.0, 232.0, 308.0, 334.
 
 
 class Cutterhead(Section):
-    """Cutterhead: a center block and ``split_count`` edge splits (MODEL.md §2, §3)."""
+    """Cutterhead: a center block and ``split_count`` edge splits (docs/model.md §2, §3)."""
 
     diameter: Length = param(8.53, "[§3.1]", "boring diameter", gt=0)
     split_count: int = param(4, "[§2.1]", "number of edge splits around the center block", ge=0)
@@ -75,7 +75,7 @@ class Cutterhead(Section):
 
 
 class BearingRollers(Section):
-    """Roller geometry of the main bearing; when given, Eqs. 11-16 set its stiffness (MODEL.md §5)."""
+    """Roller geometry of the main bearing; when given, Eqs. 11-16 set its stiffness (docs/model.md §5)."""
 
     axial_rollers: int = param(2 * 180, "[assumed]", "rollers carrying thrust (both axial rows)", gt=0)
     radial_rollers: int = param(200, "[assumed]", "rollers in the radial row", gt=0)
@@ -104,7 +104,7 @@ class Ring(Section):
     bearing_axial_stiffness: Stiffness = param(
         3.6e11, "[T1 K_eqbs]", "main bearing axial stiffness in total (four springs at r_br)", gt=0)
     bearing_rollers: BearingRollers | None = param(
-        None, "[MODEL §5]", "roller geometry; when present the bearing stiffness is computed (Eqs. 11-16)")
+        None, "[model §5]", "roller geometry; when present the bearing stiffness is computed (Eqs. 11-16)")
 
 
 class Shell(Section):
@@ -118,7 +118,7 @@ class Shell(Section):
 
 
 class Drive(Section):
-    """Pinions, motors, gear mesh and speed control (MODEL.md §3, §4, §7)."""
+    """Pinions, motors, gear mesh and speed control (docs/model.md §3, §4, §7)."""
 
     pinion_count: int = param(8, "[T2]", "number of pinions (and motors)", ge=1)
     pinion_azimuths_deg: list[float] = param(
@@ -142,7 +142,7 @@ class Drive(Section):
     mesh_stiffness_ratio: float = param(0.6, "[assumed]", "single/double contact stiffness k_min/k_max",
                                         gt=0, le=1)
     mesh_model: Literal["time-varying", "constant"] = param(
-        "time-varying", "[MODEL §4]", "mesh stiffness in the time response")
+        "time-varying", "[model §4]", "mesh stiffness in the time response")
     transmission_error: Displacement = param(
         0.0, "[assumed]", "amplitude of the static transmission error (0: none)", ge=0)
     motor_inertia: Inertia = param(
@@ -165,7 +165,7 @@ class Drive(Section):
 
 
 class Propulsion(Section):
-    """Main beam, propulsion cylinders and gripper shoes (MODEL.md §3, paper Eqs. 8-10)."""
+    """Main beam, propulsion cylinders and gripper shoes (docs/model.md §3, paper Eqs. 8-10)."""
 
     beam_mass: Mass = param(6.52e4, "[T2: 2.17e4 + 2.2e4 + 2.15e4]", "main beam mass m_r", gt=0)
     beam_ground_stiffness: Stiffness = param(5.0e10, "[T2 K_r]", "rear support axial stiffness", gt=0)
@@ -181,9 +181,9 @@ class Propulsion(Section):
 
 
 class Damping(Section):
-    """Damping (MODEL.md §6): per-link ratios (Eqs. 17, 21, 22) or Rayleigh."""
+    """Damping (docs/model.md §6): per-link ratios (Eqs. 17, 21, 22) or Rayleigh."""
 
-    model: Literal["link", "rayleigh"] = param("link", "[MODEL §6]", "damping model")
+    model: Literal["link", "rayleigh"] = param("link", "[model §6]", "damping model")
     structural_ratio: float = param(0.02, "[§2.3.3.1]", "structural link damping ratio xi", ge=0, lt=1)
     mesh_ratio: float = param(0.07, "[assumed: mid of 0.03-0.17, §2.3.3.3]", "gear mesh damping ratio",
                               ge=0, lt=1)
@@ -226,8 +226,8 @@ class Zone(Section):
     bottom: Length = param(-1e3, "[user]", "lower elevation bound (m, Y from the tunnel axis; may be -inf)",
                            allow_inf_nan=True)
     top: Length = param(1e3, "[user]", "upper elevation bound (m; may be inf)", allow_inf_nan=True)
-    ucs: Stress = param(150e6, "[§8 check]", "uniaxial compressive strength sigma_c", gt=0)
-    uts: Stress = param(12.5e6, "[§8 check]", "tensile strength sigma_t", gt=0)
+    ucs: Stress = param(150e6, "[model §8 check]", "uniaxial compressive strength sigma_c", gt=0)
+    uts: Stress = param(12.5e6, "[model §8 check]", "tensile strength sigma_t", gt=0)
 
     @model_validator(mode="after")
     def _top_above_bottom(self) -> Zone:
@@ -244,12 +244,12 @@ def _soft_over_hard() -> list[Zone]:
 
 
 class Cutters(Section):
-    """Disc cutters: layout and CSM force model inputs (MODEL.md §8)."""
+    """Disc cutters: layout and CSM force model inputs (docs/model.md §8)."""
 
-    layout: str = param("default", "[MODEL §8]", "'default' (generated) or a CSV file of radius,phase,tilt")
-    disc_radius: Length = param(0.2159, "[§8 check: 17-inch]", "disc cutter radius R", gt=0)
-    tip_width: Length = param(0.02, "[§8 check]", "cutter tip width T", gt=0)
-    face_spacing: Length = param(0.085, "[§8]", "radial spacing of face cutters S", gt=0)
+    layout: str = param("default", "[model §8]", "'default' (generated) or a CSV file of radius,phase,tilt")
+    disc_radius: Length = param(0.2159, "[model §8 check: 17-inch]", "disc cutter radius R", gt=0)
+    tip_width: Length = param(0.02, "[model §8 check]", "cutter tip width T", gt=0)
+    face_spacing: Length = param(0.085, "[model §8]", "radial spacing of face cutters S", gt=0)
     center_cutters: int = param(8, "[lit: Robbins Dahuofang, 8 center cutters]", "cutters of the center",
                                 ge=0)
     gauge_cutters: int = param(8, "[assumed]", "gauge cutters at the periphery", ge=0)
@@ -266,7 +266,7 @@ class Cutters(Section):
 
 
 class Geology(Section):
-    """Face zones and the random fluctuation of cutter forces (MODEL.md §8)."""
+    """Face zones and the random fluctuation of cutter forces (docs/model.md §8)."""
 
     zones: list[Zone] = Field(default_factory=_soft_over_hard, min_length=1,
                               description="rock zones by elevation; default soft (60 MPa) over hard (150 MPa)",
@@ -279,7 +279,7 @@ class Geology(Section):
 class Loads(Section):
     """Cutterhead loads: from cutters in a geology, or a measured series."""
 
-    source: Literal["cutters", "series"] = param("cutters", "[MODEL §8]", "where the loads come from")
+    source: Literal["cutters", "series"] = param("cutters", "[model §8]", "where the loads come from")
     series_file: str = param("", "[user]", "CSV of t,F_L,T_L,M_X,M_Y,F_X,F_Y when source = 'series'")
     seed: int = param(20250218, "[assumed]", "random seed of the load fluctuation", ge=0)
     cutters: Cutters = Field(default_factory=Cutters)
@@ -293,13 +293,13 @@ class Loads(Section):
 
 
 class Solver(Section):
-    """Time integration (MODEL.md §9)."""
+    """Time integration (docs/model.md §9)."""
 
     dt: Duration = param(1e-4, "[assumed]", "time step", gt=0)
     duration: Duration = param(10.0, "[assumed]", "simulated machine time", gt=0)
-    beta: float = param(0.25, "[MODEL §9 average acceleration]", "Newmark beta", gt=0)
-    gamma: float = param(0.5, "[MODEL §9 average acceleration]", "Newmark gamma", gt=0)
-    start: Literal["static", "rest"] = param("static", "[MODEL §9]", "initial state")
+    beta: float = param(0.25, "[model §9 average acceleration]", "Newmark beta", gt=0)
+    gamma: float = param(0.5, "[model §9 average acceleration]", "Newmark gamma", gt=0)
+    start: Literal["static", "rest"] = param("static", "[model §9]", "initial state")
     output_every: int = param(10, "[assumed]", "keep every N-th step in the output", ge=1)
 
 

@@ -1,4 +1,4 @@
-"""Main bearing stiffness from roller geometry, linearized at the static load (MODEL.md §5).
+"""Main bearing stiffness from roller geometry, linearized at the static load (docs/model.md §5).
 
 Roller load-deflection ``Q = K_n delta^n`` with ``K_n = 2.89e4 l_e^0.82 D_w^0.11`` in N and mm
 (paper Eq. 12), n = 10/9. Axial row (Eqs. 11, 13): ``F_a = K_n Z sin(a)^(n+1) delta_a^n``;

@@ -4,7 +4,7 @@ Every body is rigid with a reference point ``c`` (its centre of mass); the displ
 point ``p`` of the body is ``u(p) = t + theta x (p - c)``, where ``t`` and ``theta`` collect the
 body's translational and rotational DOFs along their direction vectors (DOFs the body lacks are
 zero). Every link is a spring and dashpot on a scalar deflection ``delta = g^T q`` and contributes
-``k g g^T`` to K and ``c g g^T`` to C (MODEL.md §3). Nothing here knows about TBMs: a different
+``k g g^T`` to K and ``c g g^T`` to C (docs/model.md §3). Nothing here knows about TBMs: a different
 drive train is modelled with the same classes.
 
 Units: SI (m, kg, kg*m^2, N/m, N*m/rad, N*s/m). Labels are ``"body.dof"``.
@@ -146,7 +146,7 @@ class Link:
 
     Subclasses say how the deflection is formed. Damping is either an explicit coefficient
     ``c`` or a ratio ``ratio`` with ``c = 2 ratio sqrt(m_e k)``, ``m_e = 1 / (g^T M^-1 g)``
-    (MODEL.md §6, Eqs. 17, 21, 22). With neither, the model's ratio for the link's ``group``
+    (docs/model.md §6, Eqs. 17, 21, 22). With neither, the model's ratio for the link's ``group``
     applies.
     """
 

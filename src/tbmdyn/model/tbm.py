@@ -1,7 +1,7 @@
-"""The TBM host system compiled into the general body/link model (MODEL.md §2-§6).
+"""The TBM host system compiled into the general body/link model (docs/model.md §2-§6).
 
 :func:`build_tbm` turns a validated :class:`~tbmdyn.machine.schema.Machine` into bodies with the
-labels of MODEL.md §2 and the connection list of §3; the matrices come from the same
+labels of docs/model.md §2 and the connection list of §3; the matrices come from the same
 :meth:`Model.assemble` any other model uses. The gear meshes' deflection vectors ``g_j`` are kept
 separately (:attr:`TBMModel.mesh_vectors`) for the time-varying mesh stiffness.
 
@@ -70,7 +70,7 @@ class TBMModel:
 
     @property
     def mesh_phases(self) -> np.ndarray:
-        """Phase offset of each mesh, frac(Z_g * phi_j / 2 pi) (MODEL.md §4)."""
+        """Phase offset of each mesh, frac(Z_g * phi_j / 2 pi) (docs/model.md §4)."""
         phi = np.radians(self.machine.drive.pinion_azimuths_deg)
         return np.mod(self.machine.ring.teeth * phi / (2 * math.pi), 1.0)
 
@@ -107,7 +107,7 @@ def _bearing(machine: Machine, derived: Derived, axial_load: float | None) -> Be
 
 
 def tbm_bodies(machine: Machine, d: Derived) -> list[Body]:
-    """Bodies in the DOF order of MODEL.md §2."""
+    """Bodies in the DOF order of docs/model.md §2."""
     ch, drive, prop = machine.cutterhead, machine.drive, machine.propulsion
     bodies: list[Body] = []
     for i, az in enumerate(ch.split_azimuths_deg, start=1):
@@ -142,7 +142,7 @@ def pinion_center_radius(machine: Machine, d: Derived) -> float:
 
 
 def line_of_action(machine: Machine, d: Derived, azimuth: float) -> tuple[float, float, float]:
-    """Unit vector n of mesh at ``azimuth``: ``s cos(a) e_t + sin(a) e_r`` (MODEL.md §4).
+    """Unit vector n of mesh at ``azimuth``: ``s cos(a) e_t + sin(a) e_r`` (docs/model.md §4).
 
     ``s`` is the drive-direction sign; for an external ring gear the radial part points inwards.
     """
@@ -163,7 +163,7 @@ def _axial_springs(name: str, a: str, b: str, k_total: float, radius: float) -> 
 
 
 def tbm_links(machine: Machine, d: Derived, bearing: BearingStiffness | None) -> list[Link]:
-    """The connection list of MODEL.md §3 (names ``"a-b.what"``)."""
+    """The connection list of docs/model.md §3 (names ``"a-b.what"``)."""
     ch, ring, shell, drive, prop = (machine.cutterhead, machine.ring, machine.shell, machine.drive,
                                     machine.propulsion)
     links: list[Link] = []
@@ -230,7 +230,7 @@ def build_tbm(machine: Machine, *, mean_thrust: float | None = None) -> TBMModel
     """Compile ``machine`` into bodies, links and matrices.
 
     ``mean_thrust`` (N) is needed only when the machine gives main-bearing roller geometry, to
-    linearize the bearing at its static load (MODEL.md §5).
+    linearize the bearing at its static load (docs/model.md §5).
     """
     d = derive(machine)
     bearing = _bearing(machine, d, mean_thrust)

@@ -594,7 +594,7 @@ def _time_section(page: _Page, td: _TimeData | None, reason: str, report,
 def _studies_section(page: _Page, machine, warnings: list[str]) -> tuple[str, str]:
     from tbmdyn.studies import STUDIES, run_study
 
-    parts = ["<p>The paper's four parameter studies (MODEL.md §11), each run on this machine.</p>"]
+    parts = ["<p>The paper's four parameter studies (docs/model.md §11), each run on this machine.</p>"]
     status = "ok"
     for name in STUDIES:
         out = page.root / "studies" / name
@@ -684,7 +684,7 @@ def _global_xy(tbm, td: _TimeData, body: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def paper_comparison(report, td: _TimeData | None = None, time_reason: str = "") -> pd.DataFrame:
-    """Every number of MODEL.md §12 beside ours: quantity, paper, ours, agreement, reason."""
+    """Every number of docs/model.md §12 beside ours: quantity, paper, ours, agreement, reason."""
     from tbmdyn.analysis.resonance import gear_frequency_table
 
     modes, tbm = report.modes, report.tbm
@@ -697,12 +697,12 @@ def paper_comparison(report, td: _TimeData | None = None, time_reason: str = "")
 
     n = len(modes.dofs)
     add("degrees of freedom", "64", str(n), n == 64,
-        "same bodies and DOFs as the paper (MODEL.md §2)" if n == 64 else
+        "same bodies and DOFs as the paper (docs/model.md §2)" if n == 64 else
         "this machine has a different number of splits, pinions or cylinders")
     add("ω₁ (first mode)", "0 Hz, rigid", f"{freqs[0]:.2f} Hz" + (", rigid" if modes.rigid[0]
                                                                     else ""),
         bool(modes.rigid[0]),
-        "the torsional chain motors–pinions–ring–cutterhead is free (MODEL.md §7)")
+        "the torsional chain motors–pinions–ring–cutterhead is free (docs/model.md §7)")
     elastic = [i for i in range(modes.n_modes) if not modes.rigid[i]]
     flagged = _flagged_note(tbm.machine)
     for f_paper in PAPER_FREQUENCIES_HZ:
@@ -715,12 +715,12 @@ def paper_comparison(report, td: _TimeData | None = None, time_reason: str = "")
         what = "gears and ring (low)" if f_paper in (8.8, 32.0) else "other modes"
         if ok and f_paper == 8.8:
             reason = ("motor inertia is calibrated to put the motor torsional modes here "
-                      "(MODEL.md §3)")
+                      "(docs/model.md §3)")
         elif ok:
             reason = f"within {FREQUENCY_TOLERANCE:.0%}"
         else:
             reason = (f"nearest mode is {rel:+.0%} off; the paper's parameters are incomplete "
-                      f"(MODEL.md §12): ours rest on {flagged}")
+                      f"(docs/model.md §12): ours rest on {flagged}")
         add(f"natural frequency, {what}", f"{f_paper:g} Hz",
             f"{freqs[k]:.2f} Hz (mode {k + 1}: {modes.classes[k]})", ok, reason)
     paper_gears = gear_frequency_table(tbm.machine, PAPER_SPEED_RPM)
@@ -792,7 +792,7 @@ def _displacement_rows(add, tbm, td: _TimeData, disp_rows, measure: str) -> None
     add(disp_rows[0][0], disp_rows[0][1], both("center.z"),
         abs(cz - 0.85) / 0.85 <= VALUE_TOLERANCE,
         f"{measure}; agree within {VALUE_TOLERANCE:.0%}; set by the cutter forces and geology, "
-        "[assumed] where the paper gives none (MODEL.md §8)")
+        "[assumed] where the paper gives none (docs/model.md §8)")
     # split tangential DOFs carry the drive's rigid-rotation excursion a_L*rz: not vibration
     candidates = [d for d in td.dofs if d.split(".", 1)[1] not in ("rx", "ry", "rz", "tau")]
     biggest = max(candidates, key=peak)
@@ -841,7 +841,7 @@ def _paper_section(page: _Page, frame: pd.DataFrame) -> str:
     n_agree = int((frame["agreement"] == "agree").sum())
     n_differ = int((frame["agreement"] == "differ").sum())
     return "\n".join([
-        f"<p>Every result the paper reports (MODEL.md §12) beside ours: {n_agree} agree, "
+        f"<p>Every result the paper reports (docs/model.md §12) beside ours: {n_agree} agree, "
         f"{n_differ} differ. The paper's parameters are incomplete, so this is a comparison with "
         "reasons, not a target the model was tuned to (only the motor inertia is calibrated, "
         f'to the 8.8 Hz modes). [<a href="{csv}">paper_comparison.csv</a>]</p>',

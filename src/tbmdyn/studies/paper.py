@@ -1,4 +1,4 @@
-"""The paper's four parameter studies (MODEL.md §11), each beside the paper's finding (§12).
+"""The paper's four parameter studies (docs/model.md §11), each beside the paper's finding (§12).
 
 ``run_study(name, machine, out_dir)`` runs one study as a sweep (:mod:`tbmdyn.studies.sweep`,
 so it runs in parallel and resumes) and writes into ``out_dir``:
@@ -8,7 +8,7 @@ so it runs in parallel and resumes) and writes into ``out_dir``:
 * ``NAME.png`` / ``NAME.svg`` - the counterpart of the paper's figure (mm, mrad, rpm, %);
 * ``NAME-findings.md`` / ``NAME-findings.csv`` - our finding beside the paper's.
 
-Studies (MODEL.md §11):
+Studies (docs/model.md §11):
 
 ``mass-ratio`` (paper Table 5, Fig. 11): center block 40 ... 60 % of a 64 000 kg cutterhead
     (Table 5's five rows exactly, plus 1 % steps between them), each split the rest / 4. Amplitude
