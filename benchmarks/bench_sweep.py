@@ -17,11 +17,11 @@ TRANSIENT_S = 1.0
 
 
 def _rate(machine, cases, metrics, store: Path, jobs: int) -> tuple[float, float]:
-    from tbmdyn.studies.sweep import run_sweep
+    from tbmdyn.studies import Execution, RunSettings, run_sweep
 
     t0 = time.perf_counter()
-    res = run_sweep(machine, cases, metrics, store, duration=DURATION_S, transient=TRANSIENT_S, seed_mode="common",
-                    jobs=jobs, progress=False, overwrite=True)
+    res = run_sweep(machine, cases, metrics, store, run=RunSettings(duration=DURATION_S, transient=TRANSIENT_S),
+                    execution=Execution(jobs=jobs), seed_mode="common", overwrite=True)
     elapsed = time.perf_counter() - t0
     assert res.failed == 0 and res.computed == len(cases)
     return 60.0 * len(cases) / elapsed, elapsed

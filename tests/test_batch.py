@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 import xarray as xr
 
+import tbmdyn.studies as sw
 from tbmdyn import api
 from tbmdyn.analysis import newmark as nm
 from tbmdyn.analysis import response as rs
 from tbmdyn.machine.loader import load_machine
-from tbmdyn.studies import sweep as sw
+from tbmdyn.studies import Execution, RunSettings
+from tbmdyn.studies import cases as sc
+from tbmdyn.studies import evaluate as se
 
 N = 9
 STEPS = 700
@@ -146,7 +149,7 @@ def base():
 
 
 def _tbm(base, *overrides):
-    return api.build(sw.case_machine(base, list(overrides)))
+    return api.build(sc.case_machine(base, list(overrides)))
 
 
 def assert_same_response(results, refs):
@@ -192,8 +195,8 @@ def _sweep(base, tmp_path, name):
     k = base.drive.motor_shaft_stiffness
     cases = sw.build_cases(base, [f"drive.motor_shaft_stiffness={0.7 * k!r},{k!r},{1.3 * k!r}",
                                   "operation.speed_rpm=5.6,5.0"])
-    res = sw.run_sweep(base, cases, METRICS, tmp_path / name, duration=0.3, transient=0.1, seed_mode="common",
-                       jobs=1, progress=False)
+    res = sw.run_sweep(base, cases, METRICS, tmp_path / name, run=RunSettings(duration=0.3, transient=0.1),
+                       execution=Execution(jobs=1), seed_mode="common")
     return cases, res, xr.load_dataset(tmp_path / name)
 
 
@@ -205,11 +208,11 @@ def test_one_process_sweep_batches_cases_that_share_loads(base, tmp_path, monkey
         batches.append(len(tbms))
         return simulate_models(tbms, **kw)
 
-    monkeypatch.setattr(rs, "simulate_models", counting)
+    monkeypatch.setattr(se, "simulate_models", counting)  # the name the sweep calls
     cases, res, ds = _sweep(base, tmp_path, "b.nc")
     assert res.failed == 0 and sorted(batches) == [3, 3]  # the two speeds, three stiffnesses each
     for i, case in enumerate(cases):
-        want = sw.evaluate_case(sw.case_machine(base, case.overrides), METRICS, transient=0.1,
+        want = se.evaluate_case(sc.case_machine(base, case.overrides), METRICS, transient=0.1,
                                 seed=base.loads.seed, duration=0.3)
         assert [ds[m].values[i] for m in METRICS] == [want[m] for m in METRICS]
 

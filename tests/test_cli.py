@@ -218,7 +218,7 @@ def test_count_without_its_azimuths_blames_the_set():
      "--duration", "0.2", "--transient", "0.1", "-j", "1"),
 ])
 def test_negative_seed(tmp_path, args):
-    one_line_error(run(*[a.format(tmp=tmp_path) for a in args], "--seed", -1), "--seed", ">= 0")
+    one_line_error(run(*[a.format(tmp=tmp_path) for a in args], "--seed", -1), "--seed", "[0, 2**63)")
 
 
 def test_negative_counts_and_times(tmp_path):

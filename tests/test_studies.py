@@ -10,12 +10,13 @@ from typer.testing import CliRunner
 from tbmdyn.cli import app
 from tbmdyn.errors import InputError
 from tbmdyn.machine.loader import load_machine
+from tbmdyn.studies import Execution, RunSettings, tables
 from tbmdyn.studies import paper as st
+from tbmdyn.studies.cases import case_machine
 from tbmdyn.studies.optimize import optimize, parse_bounds
-from tbmdyn.studies.sweep import case_machine
 
 runner = CliRunner()
-SHORT = {"duration": 1.0, "transient": 0.3, "replicates": 1, "quick": True}
+SHORT = {"run": RunSettings(duration=1.0, transient=0.3), "replicates": 1, "quick": True}
 
 
 @pytest.fixture(scope="module")
@@ -26,11 +27,11 @@ def machine():
 @pytest.fixture(scope="module")
 def all_studies(machine, tmp_path_factory):
     out = tmp_path_factory.mktemp("studies")
-    return out, st.run_studies("all", machine, out, jobs=2, **SHORT)
+    return out, st.run_studies("all", machine, out, execution=Execution(jobs=2), **SHORT)
 
 
 def test_mass_ratio_uses_table5_exactly(machine):
-    table5 = {(c, s) for _, c, _, s in st.TABLE5}
+    table5 = {(c, s) for _, c, _, s in tables.TABLE5}
     assert table5 == {(25600.0, 9600.0), (28800.0, 8800.0), (32000.0, 8000.0), (35200.0, 7200.0), (38400.0, 6400.0)}
     for quick in (True, False):
         cases = st.study_cases("mass-ratio", machine, replicates=1, quick=quick)
@@ -47,7 +48,7 @@ def test_mass_ratio_uses_table5_exactly(machine):
 
 def test_study_cases_of_the_other_studies(machine):
     speeds = {c.coord("speed_rpm") for c in st.study_cases("speed", machine, replicates=1)}
-    assert set(st.ENGINEERING_SPEEDS_RPM) <= speeds and min(speeds) == 1.0 and max(speeds) == 7.0
+    assert set(tables.ENGINEERING_SPEEDS_RPM) <= speeds and min(speeds) == 1.0 and max(speeds) == 7.0
     # without a duration each speed gets at least one revolution after the transient
     slow = next(c for c in st.study_cases("speed", machine, replicates=1) if c.coord("speed_rpm") == 1.44)
     assert case_machine(machine, slow.overrides).solver.duration == pytest.approx(1.0 + 60 / 1.44)
@@ -90,7 +91,7 @@ def test_study_cli(tmp_path):
     assert r.exit_code == 0, r.output
     assert "solid short" in r.stdout and (tmp_path / "motor-shaft.png").is_file()
     # same settings again: everything comes from the store
-    again = st.run_study("motor-shaft", load_machine(), tmp_path, jobs=1, **SHORT)
+    again = st.run_study("motor-shaft", load_machine(), tmp_path, execution=Execution(jobs=1), **SHORT)
     assert again.sweep.computed == 0 and again.sweep.skipped == 3
     bad = runner.invoke(app, ["study", "mass-ration", "-o", str(tmp_path)])
     assert bad.exit_code == 2 and "did you mean 'mass-ratio'" in bad.stderr
@@ -108,8 +109,8 @@ def quadratic(machine, metrics, *, transient, seed, duration, dt):
 
 
 def test_optimize_finds_a_known_minimum_and_its_spread(machine):
-    res = optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z", evaluator=quadratic, seed=100,
-                   repeats=2, refits=2, xatol=1e-5, jobs=2)
+    res = optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z", run=RunSettings(seed=100),
+                   execution=Execution(jobs=2), evaluator=quadratic, repeats=2, refits=2, xatol=1e-5)
     assert res.x == pytest.approx(0.53, abs=1e-4) and res.converged and not res.at_bound
     assert list(res.refits["x"]) == pytest.approx([0.54, 0.55], abs=1e-4)
     assert res.x_std == pytest.approx(0.01, rel=1e-2)
@@ -121,15 +122,15 @@ def test_optimize_finds_a_known_minimum_and_its_spread(machine):
 
 
 def test_optimize_modal_metric_at_a_bound(machine):
-    res = optimize(machine, "drive.motor_shaft_stiffness", "4e6:9e7", "freq:2", maximize=True, repeats=0,
-                   jobs=1)
+    res = optimize(machine, "drive.motor_shaft_stiffness", "4e6:9e7", "freq:2", execution=Execution(jobs=1),
+                   maximize=True, repeats=0)
     assert res.at_bound and res.x == pytest.approx(9e7, rel=1e-2)
     assert res.value == pytest.approx(res.history["value"].max())
 
 
 def test_optimize_mass_fraction_with_the_time_response(machine):
-    res = optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z", duration=0.6, transient=0.2,
-                   xatol=0.01, repeats=1, refits=0, jobs=1)
+    res = optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z", run=RunSettings(duration=0.6, transient=0.2),
+                   execution=Execution(jobs=1), xatol=0.01, repeats=1, refits=0)
     assert 0.4 <= res.x <= 0.6 and len(res.repeats) == 1 and np.isfinite(res.value_std)
     assert "paper 53 %" in "\n".join(res.lines())
 

@@ -13,12 +13,16 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+import tbmdyn.studies as sw
 from helpers import one_line_error
 from tbmdyn import api
 from tbmdyn.cli import app
 from tbmdyn.errors import InputError
 from tbmdyn.machine.loader import load_machine
-from tbmdyn.studies import sweep as sw
+from tbmdyn.studies import Execution, RunSettings
+from tbmdyn.studies import cases as sc
+from tbmdyn.studies import evaluate as se
+from tbmdyn.studies import metrics as sm
 
 runner = CliRunner()
 VENV_BIN = Path(sys.executable).parent
@@ -36,14 +40,14 @@ def machine():
 
 
 def test_vary_lists_ranges_and_brackets():
-    assert sw.parse_vary("drive.motor_shaft_stiffness=8.9e7, 4.09e6") == ("drive.motor_shaft_stiffness",
+    assert sc.parse_vary("drive.motor_shaft_stiffness=8.9e7, 4.09e6") == ("drive.motor_shaft_stiffness",
                                                                           [8.9e7, 4.09e6])
-    path, vals = sw.parse_vary("operation.speed_rpm=1:7:4")
+    path, vals = sc.parse_vary("operation.speed_rpm=1:7:4")
     assert path == "operation.speed_rpm" and vals == [1.0, 3.0, 5.0, 7.0]
-    assert sw.parse_vary("drive.pinion_count=2:8:4")[1] == [2, 4, 6, 8]  # integers stay integers
-    _, lists = sw.parse_vary("drive.pinion_azimuths_deg=[0, 90, 180, 270],[10,100,190,280]")
+    assert sc.parse_vary("drive.pinion_count=2:8:4")[1] == [2, 4, 6, 8]  # integers stay integers
+    _, lists = sc.parse_vary("drive.pinion_azimuths_deg=[0, 90, 180, 270],[10,100,190,280]")
     assert lists == [[0, 90, 180, 270], [10, 100, 190, 280]]
-    assert sw.parse_vary('operation.speed_rpm="4 rpm","5 rpm"')[1] == ["4 rpm", "5 rpm"]
+    assert sc.parse_vary('operation.speed_rpm="4 rpm","5 rpm"')[1] == ["4 rpm", "5 rpm"]
 
 
 @pytest.mark.parametrize("text, needle", [
@@ -58,45 +62,45 @@ def test_vary_lists_ranges_and_brackets():
 ])
 def test_vary_errors(text, needle):
     with pytest.raises(InputError, match=needle):
-        sw.parse_vary(text)
+        sc.parse_vary(text)
 
 
 def test_metric_grammar():
-    m = sw.parse_metric("rms:center.z")
+    m = sm.parse_metric("rms:center.z")
     assert (m.kind, m.target, m.column, m.units) == ("dof", "center.z", "rms", "m")
-    assert sw.parse_metric("max:center.rz").column == "max_abs"
-    assert sw.parse_metric("radial-rms:center").kind == "radial"
-    assert sw.parse_metric("freq:3").modal
-    assert sw.parse_metric("summary:pinion*.radial:max_abs").column == "max_abs"
-    assert sw.parse_metric("rms:motor*.rz-pinion*.rz").kind == "relative"
+    assert sm.parse_metric("max:center.rz").column == "max_abs"
+    assert sm.parse_metric("radial-rms:center").kind == "radial"
+    assert sm.parse_metric("freq:3").modal
+    assert sm.parse_metric("summary:pinion*.radial:max_abs").column == "max_abs"
+    assert sm.parse_metric("rms:motor*.rz-pinion*.rz").kind == "relative"
     for bad, needle in [("rms", "expected"), ("freq:0", "K >= 1"), ("freq:x", "integer"),
                         ("rms:center", "DOF label"), ("radial-rms:center.x", "body name"),
                         ("radial-foo:center", "unknown statistic"), ("rsm:center.z", "did you mean 'rms'"),
                         ("summary:center:rms", "BODY.radial")]:
         with pytest.raises(InputError, match=needle):
-            sw.parse_metric(bad)
+            sm.parse_metric(bad)
     dofs = api.build(load_machine()).dofs
     with pytest.raises(InputError, match=r"did you mean 'center\.z'"):
-        sw.check_metrics([sw.parse_metric("rms:centre.z")], dofs)
+        sm.check_metrics([sm.parse_metric("rms:centre.z")], dofs)
     with pytest.raises(InputError, match="64 modes"):
-        sw.check_metrics([sw.parse_metric("freq:65")], dofs)
+        sm.check_metrics([sm.parse_metric("freq:65")], dofs)
     with pytest.raises(InputError, match="did you mean 'max_abs'"):
-        sw.check_metrics([sw.parse_metric("summary:center.z:max_ab")], dofs)
+        sm.check_metrics([sm.parse_metric("summary:center.z:max_ab")], dofs)
 
 
 def test_case_seed_depends_on_parameters_not_on_order(machine):
     a = sw.build_cases(machine, ["operation.speed_rpm=4,5", "drive.motor_shaft_stiffness=8.9e7"])
     b = sw.build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7", "operation.speed_rpm=4,5"])
-    seeds_a = {c.key: sw.case_seed(7, c) for c in a}
-    seeds_b = {c.key: sw.case_seed(7, c) for c in b}
+    seeds_a = {c.key: sc.case_seed(7, c) for c in a}
+    seeds_b = {c.key: sc.case_seed(7, c) for c in b}
     assert seeds_a == seeds_b and len(set(seeds_a.values())) == 2
-    assert sw.case_seed(8, a[0]) != sw.case_seed(7, a[0])
+    assert sc.case_seed(8, a[0]) != sc.case_seed(7, a[0])
     assert all(0 <= s < 2**31 for s in seeds_a.values())
 
 
 def test_mass_fraction_pseudo_parameter_keeps_the_total(machine):
     (case,) = sw.build_cases(machine, ["mass-fraction=0.53"])
-    m = sw.case_machine(machine, case.overrides)
+    m = sc.case_machine(machine, case.overrides)
     assert m.cutterhead.center_mass == pytest.approx(0.53 * 64000)
     assert m.cutterhead.center_mass + 4 * m.cutterhead.split_mass == pytest.approx(64000)
     with pytest.raises(InputError, match="fraction"):
@@ -109,27 +113,27 @@ def test_mass_fraction_pseudo_parameter_keeps_the_total(machine):
 
 def test_modal_sweep_store_and_exact_values(machine, tmp_path):
     cases = sw.build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7,5.23e6,4.09e6", "mass-fraction=0.4,0.6"])
-    res = sw.run_sweep(machine, cases, MODAL, tmp_path / "s.nc", jobs=1, progress=False)
+    res = sw.run_sweep(machine, cases, MODAL, tmp_path / "s.nc", execution=Execution(jobs=1))
     assert (res.computed, res.skipped, res.failed) == (6, 0, 0)
     ds = xr.load_dataset(tmp_path / "s.nc")
     assert list(ds["status"].values) == ["done"] * 6
     assert set(json.loads(ds.attrs["parameters"])) == {"drive.motor_shaft_stiffness", "mass-fraction"}
     for i, case in enumerate(cases):  # each value is the modal analysis of that case's machine
-        f = api.modal(sw.case_machine(machine, case.overrides)).frequencies_hz
+        f = api.modal(sc.case_machine(machine, case.overrides)).frequencies_hz
         assert [ds[m].values[i] for m in MODAL] == [f[1], f[8], f[19]]
     grid = sw.as_grid(ds)
     assert grid["freq:2"].shape == (3, 2)
     assert ds["freq:2"].attrs["units"] == "Hz"
     # process pool: the same numbers; rerun on a complete store: nothing to compute
-    res2 = sw.run_sweep(machine, cases, MODAL, tmp_path / "p.nc", jobs=2, progress=False)
+    res2 = sw.run_sweep(machine, cases, MODAL, tmp_path / "p.nc", execution=Execution(jobs=2))
     ds2 = xr.load_dataset(tmp_path / "p.nc")
     for m in MODAL:
         np.testing.assert_array_equal(ds2[m].values, ds[m].values)
     assert len(set(ds2["worker"].values)) >= 1 and res2.computed == 6
-    again = sw.run_sweep(machine, cases, MODAL, tmp_path / "p.nc", jobs=2, progress=False)
+    again = sw.run_sweep(machine, cases, MODAL, tmp_path / "p.nc", execution=Execution(jobs=2))
     assert (again.computed, again.skipped) == (0, 6)
     with pytest.raises(InputError, match="other settings"):
-        sw.run_sweep(machine, cases, ["freq:3"], tmp_path / "p.nc", jobs=1, progress=False)
+        sw.run_sweep(machine, cases, ["freq:3"], tmp_path / "p.nc", execution=Execution(jobs=1))
 
 
 def test_a_sweep_can_be_rerun_at_once_after_a_process_pool_sweep(machine, tmp_path):
@@ -142,8 +146,8 @@ def test_a_sweep_can_be_rerun_at_once_after_a_process_pool_sweep(machine, tmp_pa
     cases = sw.build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7,5.23e6,4.09e6,1e6"])
     store = tmp_path / "again.nc"
     for _ in range(12):
-        first = sw.run_sweep(machine, cases, ["freq:2"], store, jobs=2, progress=False, overwrite=True)
-        second = sw.run_sweep(machine, cases, ["freq:2"], store, jobs=2, progress=False)
+        first = sw.run_sweep(machine, cases, ["freq:2"], store, execution=Execution(jobs=2), overwrite=True)
+        second = sw.run_sweep(machine, cases, ["freq:2"], store, execution=Execution(jobs=2))
         assert (first.computed, second.computed, second.skipped) == (4, 0, 4)
 
 
@@ -162,10 +166,10 @@ def test_the_lock_excludes_a_sweep_in_another_process_and_through_a_symlink(mach
     release = tmp_path / "release"
     env = {**os.environ, "TBMDYN_TEST_RELEASE": str(release),
            "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")])}
-    code = ("from tbmdyn.studies import sweep as sw; from tbmdyn.machine.loader import load_machine;"
+    code = ("import tbmdyn.studies as sw; from tbmdyn.machine.loader import load_machine;"
             "import test_sweep as t; m = load_machine();"
             f"sw.run_sweep(m, sw.build_cases(m, ['operation.speed_rpm=4']), ['freq:2'], {str(store)!r},"
-            " jobs=1, progress=False, evaluator=t.blocking_evaluator)")
+            " execution=sw.Execution(jobs=1), evaluator=t.blocking_evaluator)")
     holder = subprocess.Popen([sys.executable, "-c", code], env=env)
     try:
         deadline = time.monotonic() + 60
@@ -174,17 +178,17 @@ def test_the_lock_excludes_a_sweep_in_another_process_and_through_a_symlink(mach
             time.sleep(0.02)
         cases = sw.build_cases(machine, ["operation.speed_rpm=4"])
         with pytest.raises(InputError, match="another sweep is writing this store"):
-            sw.run_sweep(machine, cases, ["freq:2"], store, jobs=1, progress=False)
+            sw.run_sweep(machine, cases, ["freq:2"], store, execution=Execution(jobs=1))
         link = tmp_path / "link.nc"
         link.symlink_to(store)
         with pytest.raises(InputError, match="another sweep is writing this store"):
-            sw.run_sweep(machine, cases, ["freq:2"], link, jobs=1, progress=False)
+            sw.run_sweep(machine, cases, ["freq:2"], link, execution=Execution(jobs=1))
     finally:
         release.touch()
         assert holder.wait(timeout=60) == 0
     # released: the same sweep now resumes on the finished store
-    assert sw.run_sweep(machine, cases, ["freq:2"], store, jobs=1, progress=False,
-                        evaluator=blocking_evaluator).skipped == 1
+    again = sw.run_sweep(machine, cases, ["freq:2"], store, execution=Execution(jobs=1), evaluator=blocking_evaluator)
+    assert again.skipped == 1
 
 
 def flaky_evaluator(machine, metrics, *, transient, seed, duration, dt):
@@ -197,8 +201,9 @@ def flaky_evaluator(machine, metrics, *, transient, seed, duration, dt):
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_a_failing_case_is_recorded_and_the_rest_go_on(machine, tmp_path, jobs):
     cases = sw.build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7,5.23e6,4.09e6"])
-    res = sw.run_sweep(machine, cases, ["rms:center.z"], tmp_path / "f.nc", jobs=jobs, progress=False,
-                       evaluator=flaky_evaluator, duration=1.0, transient=0.5)
+    res = sw.run_sweep(machine, cases, ["rms:center.z"], tmp_path / "f.nc",
+                       run=RunSettings(duration=1.0, transient=0.5), execution=Execution(jobs=jobs),
+                       evaluator=flaky_evaluator)
     ds = xr.load_dataset(tmp_path / "f.nc")
     assert list(ds["status"].values) == ["done", "failed", "done"] and res.failed == 1
     assert ds["error"].values[1] == "RuntimeError: injected failure second line"
@@ -221,9 +226,9 @@ def test_failing_case_from_the_cli(tmp_path):
 
 
 def test_time_metrics_match_the_response(machine):
-    m = sw.parse_metrics(["rms:center.z", "p2p:split*.z", "radial-rms:center", "summary:ring.radial:rms",
+    m = sm.parse_metrics(["rms:center.z", "p2p:split*.z", "radial-rms:center", "summary:ring.radial:rms",
                           "rms:motor1.rz-pinion1.rz", "freq:2"])
-    values = sw.evaluate_case(machine, m, transient=0.2, seed=5, duration=0.6)
+    values = se.evaluate_case(machine, m, transient=0.2, seed=5, duration=0.6)
     r = api.simulate(machine, duration=0.6, seed=5)
     s = r.summary(transient=0.2)
     assert values["rms:center.z"] == s.loc["center.z", "rms"]
@@ -352,9 +357,10 @@ def dask_cluster(tmp_path_factory):
 def test_dask_cluster_gives_the_numbers_of_the_local_run(machine, tmp_path, dask_cluster):
     cases = sw.build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7,4.09e6", "operation.speed_rpm=4,5.6"])
     metrics = [*MODAL, "rms:center.z", "radial-rms:center"]
-    kw = {"duration": 0.5, "transient": 0.2, "progress": False}
-    sw.run_sweep(machine, cases, metrics, tmp_path / "local.nc", jobs=2, **kw)
-    remote = sw.run_sweep(machine, cases, metrics, tmp_path / "dask.nc", scheduler=dask_cluster["address"], **kw)
+    run = RunSettings(duration=0.5, transient=0.2)
+    sw.run_sweep(machine, cases, metrics, tmp_path / "local.nc", run=run, execution=Execution(jobs=2))
+    remote = sw.run_sweep(machine, cases, metrics, tmp_path / "dask.nc", run=run,
+                          execution=Execution(scheduler=dask_cluster["address"]))
     assert remote.executor.startswith("dask cluster") and remote.computed == 4
     a, b = xr.load_dataset(tmp_path / "local.nc"), xr.load_dataset(tmp_path / "dask.nc")
     assert list(b["status"].values) == ["done"] * 4

@@ -1,16 +1,125 @@
 """tbmdyn: coupled vibration of a hard-rock TBM host system.
 
-Layers, from the inside out (dependencies point one way, inwards):
+The public API, one machine at a time and many:
 
-* :mod:`tbmdyn.machine`    - the machine description: validated parameters, units, provenance.
-* :mod:`tbmdyn.model`      - the general rigid-body/link model and its assembly; the TBM builder.
-* :mod:`tbmdyn.excitation` - cutter forces, geology, time-varying gear mesh stiffness.
-* :mod:`tbmdyn.analysis`   - static, modal, resonance, time response, sweeps.
-* :mod:`tbmdyn.output`     - plots, report; :mod:`tbmdyn.cli` is the command line.
+>>> import tbmdyn
+>>> machine = tbmdyn.load_machine()                       # the built-in machine of the paper
+>>> modal = tbmdyn.modal(machine)                         # modes, Campbell check, Table 4
+>>> round(float(modal.frequencies_hz[8]), 2)
+17.36
+
+Layers, from the ground up; each imports only the layers below it (docs/design.md):
+
+* :mod:`tbmdyn.errors`, :mod:`tbmdyn.files`, :mod:`tbmdyn.style` - the ground: errors, atomic files,
+  figure style;
+* :mod:`tbmdyn.machine`    - the machine description: validated parameters, units, provenance;
+* :mod:`tbmdyn.model`      - the general body/link model, the TBM builder, the DOF vocabulary;
+* :mod:`tbmdyn.excitation` - cutter forces, geology, cutterhead loads;
+* :mod:`tbmdyn.analysis`   - static, modal, resonance, time response: one machine at a time;
+* :mod:`tbmdyn.api`        - the one-machine entry points;
+* :mod:`tbmdyn.studies`    - sweeps, the paper's studies, the optimizer: many machines;
+* :mod:`tbmdyn.report`     - the HTML report;
+* :mod:`tbmdyn.cli`        - the command line.
+
+The names below are imported when first used, so ``import tbmdyn`` stays cheap.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
 from tbmdyn.errors import InputError
 
-__all__ = ["InputError", "__version__"]
+_EXPORTS = {
+    # one machine
+    "load_machine": "tbmdyn.machine.loader",
+    "Machine": "tbmdyn.machine.schema",
+    "build": "tbmdyn.api",
+    "modal": "tbmdyn.api",
+    "static": "tbmdyn.api",
+    "simulate": "tbmdyn.api",
+    "ModalReport": "tbmdyn.api",
+    "TBMModel": "tbmdyn.model.tbm",
+    "ModalResult": "tbmdyn.analysis.modal",
+    "CampbellResult": "tbmdyn.analysis.resonance",
+    "StaticResult": "tbmdyn.analysis.static",
+    "ResponseResult": "tbmdyn.analysis.response",
+    # many machines
+    "sweep": ("tbmdyn.studies.sweep", "run_sweep"),
+    "build_cases": "tbmdyn.studies.cases",
+    "RunSettings": "tbmdyn.studies.settings",
+    "Execution": "tbmdyn.studies.settings",
+    "SweepResult": "tbmdyn.studies.sweep",
+    "run_study": "tbmdyn.studies.paper",
+    "run_studies": "tbmdyn.studies.paper",
+    "StudyResult": "tbmdyn.studies.paper",
+    "optimize": "tbmdyn.studies.optimize",
+    "OptimizeResult": "tbmdyn.studies.optimize",
+    # the report
+    "write_report": "tbmdyn.report",
+    "ReportResult": "tbmdyn.report",
+}
+
+__all__ = [
+    "CampbellResult",
+    "Execution",
+    "InputError",
+    "Machine",
+    "ModalReport",
+    "ModalResult",
+    "OptimizeResult",
+    "ReportResult",
+    "ResponseResult",
+    "RunSettings",
+    "StaticResult",
+    "StudyResult",
+    "SweepResult",
+    "TBMModel",
+    "__version__",
+    "build",
+    "build_cases",
+    "load_machine",
+    "modal",
+    "optimize",
+    "run_studies",
+    "run_study",
+    "simulate",
+    "static",
+    "sweep",
+    "write_report",
+]
+
+
+def __getattr__(name: str) -> Any:
+    target = _EXPORTS.get(name)
+    if target is None:
+        raise AttributeError(f"module 'tbmdyn' has no attribute {name!r}")
+    module, attr = target if isinstance(target, tuple) else (target, name)
+    value = getattr(importlib.import_module(module), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load on first use
+    from tbmdyn.analysis.modal import ModalResult
+    from tbmdyn.analysis.resonance import CampbellResult
+    from tbmdyn.analysis.response import ResponseResult
+    from tbmdyn.analysis.static import StaticResult
+    from tbmdyn.api import ModalReport, build, modal, simulate, static
+    from tbmdyn.machine.loader import load_machine
+    from tbmdyn.machine.schema import Machine
+    from tbmdyn.model.tbm import TBMModel
+    from tbmdyn.report import ReportResult, write_report
+    from tbmdyn.studies.cases import build_cases
+    from tbmdyn.studies.optimize import OptimizeResult, optimize
+    from tbmdyn.studies.paper import StudyResult, run_studies, run_study
+    from tbmdyn.studies.settings import Execution, RunSettings
+    from tbmdyn.studies.sweep import SweepResult
+    from tbmdyn.studies.sweep import run_sweep as sweep

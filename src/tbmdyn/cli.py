@@ -20,10 +20,50 @@ from tbmdyn.errors import InputError, check_seed
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Coupled vibration of a hard-rock TBM host system.")
 
+
+def _version(value: bool) -> None:
+    if value:
+        from tbmdyn import __version__
+
+        sys.stdout.write(f"tbmdyn {__version__}\n")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                                help="print the version and exit")] = False) -> None:
+    """Coupled vibration of a hard-rock TBM host system."""
+
 ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="machine TOML file "
                                                 "(default: the built-in machine)")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="override PATH=VALUE, repeatable")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="machine-readable JSON on stdout")]
+
+
+FLAGS = {
+    "overrides": "--set", "output": "--output", "store": "--output", "out_dir": "--output",
+    "duration": "--duration", "dt": "--dt", "transient": "--transient", "seed": "--seed",
+    "seed_mode": "--seed-mode", "jobs": "--jobs", "workers": "--workers", "scheduler": "--scheduler",
+    "metrics": "--metric", "vary": "--vary", "cases": "--cases", "replicates": "--replicates",
+    "parameter": "--parameter", "bounds": "--bounds", "repeats": "--repeats", "refits": "--refits",
+    "maxiter": "--maxiter", "xatol": "--xatol", "export": "--export", "output_every": "--output-every",
+    "output_rate": "--output-rate", "summary_json": "--summary-json",
+}
+"""Library parameter names (in :class:`InputError` source and key) -> the flags that set them."""
+HINTS = {
+    "write another store, or overwrite this one": "use another --output, or --overwrite",
+    "keep every N-th step, N >=": "use --output-every N with N >=",
+}
+"""Library hints -> their command-line wording."""
+
+
+def cli_message(err: InputError) -> str:
+    """The one-line message of ``err`` in the command line's words (flags, not parameter names)."""
+    reason = err.reason
+    for words, flags in HINTS.items():
+        reason = reason.replace(words, flags)
+    return InputError(reason, source=FLAGS.get(err.source or "", err.source),
+                      key=FLAGS.get(err.key or "", err.key)).message
 
 
 def _fail(message: str, code: int) -> None:
@@ -41,7 +81,7 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
         except typer.Exit:
             raise
         except InputError as exc:
-            _fail(exc.message, 2)
+            _fail(cli_message(exc), 2)
         except KeyboardInterrupt:
             _fail("interrupted", 130)
         except Exception as exc:
@@ -241,19 +281,19 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
     machine = _machine(config, set_)
     check_seed(seed)
     if transient is not None and not transient >= 0:
-        raise InputError(f"must be >= 0, got {transient:g}", key="--transient")
+        raise InputError(f"must be >= 0, got {transient:g}", key="transient")
     dt_used = machine.solver.dt if dt is None else dt
     if output_rate is not None:
         if not output_rate > 0:
-            raise InputError("must be > 0", key="--output-rate")
+            raise InputError("must be > 0", key="output_rate")
         if not dt_used > 0:
             raise InputError(f"dt must be > 0, got {dt_used:g}", key="solver.dt")
         output_every = max(1, round(1.0 / (output_rate * dt_used)))
     if output.suffix.lower() not in (".nc", ".nc4", ".netcdf"):
-        raise InputError("expected a NetCDF file name ending in .nc", source=str(output), key="--output")
+        raise InputError("expected a NetCDF file name ending in .nc", source=str(output), key="output")
     check_output_file(output)
     if summary_json is not None:
-        check_output_file(summary_json, key="--summary-json")
+        check_output_file(summary_json, key="summary_json")
     tbm = api.build(machine)
     with _Progress("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
@@ -268,7 +308,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
                "rows": [{"body": b, "component": c, **{k: (v if isinstance(v, str) else float(v))
                                                        for k, v in row.items()}}
                         for (b, c), row in table.iterrows()]}
-        write_text_atomic(summary_json, json.dumps(doc, indent=1) + "\n", key="--summary-json")
+        write_text_atomic(summary_json, json.dumps(doc, indent=1) + "\n", key="summary_json")
     _print_summary(table, result, output)
 
 
@@ -345,15 +385,16 @@ def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a 
           overwrite: Annotated[bool, typer.Option(help="discard an existing store")] = False,
           config: ConfigOpt = None, set_: SetOpt = None) -> None:
     """Sweep parameters over a grid or a list of cases; rerun the same command to resume."""
-    from tbmdyn.studies import sweep as sw
+    from tbmdyn.studies import Execution, RunSettings, build_cases, run_sweep
+    from tbmdyn.studies.metrics import parse_metrics
 
     machine = _machine(config, set_)
-    check_seed(seed)
-    metrics = sw.parse_metrics(metric)
-    case_list = sw.build_cases(machine, vary or [], cases)
-    result = sw.run_sweep(machine, case_list, metrics, output, transient=transient, duration=duration, dt=dt,
-                          seed=seed, seed_mode=seed_mode, jobs=jobs, workers=workers, scheduler=scheduler,
-                          overwrite=overwrite)
+    run = RunSettings(duration=duration, dt=dt, transient=transient, seed=seed)
+    execution = Execution(jobs=jobs, workers=workers, scheduler=scheduler, progress=True)
+    metrics = parse_metrics(metric)
+    case_list = build_cases(machine, vary or [], cases)
+    result = run_sweep(machine, case_list, metrics, output, run=run, execution=execution, seed_mode=seed_mode,
+                       overwrite=overwrite)
     _print_sweep(result)
 
 
@@ -396,12 +437,13 @@ def study(name: Annotated[str, typer.Argument(help="mass-ratio, speed, layout, m
     """The paper's parameter studies (docs/model.md §11), each beside the paper's finding."""
     from rich.table import Table
 
-    from tbmdyn.studies.paper import run_studies
+    from tbmdyn.studies import Execution, RunSettings, run_studies
 
     machine = _machine(config, set_)
-    results = run_studies(name, machine, output, duration=duration, transient=transient, dt=dt, seed=seed,
-                          replicates=replicates, quick=quick, progress=True, jobs=jobs, workers=workers,
-                          scheduler=scheduler, overwrite=overwrite)
+    run = RunSettings(duration=duration, dt=dt, transient=transient, seed=seed)
+    execution = Execution(jobs=jobs, workers=workers, scheduler=scheduler, progress=True)
+    results = run_studies(name, machine, output, run=run, execution=execution, replicates=replicates, quick=quick,
+                          overwrite=overwrite)
     console = _console()
     for res in results:
         table = Table(title=f"{res.title} (paper {res.figure_ref}): {res.settings['description']}")
@@ -431,12 +473,13 @@ def optimize(parameter: Annotated[str, typer.Option("--parameter", help="machine
              jobs: JobsOpt = None, as_json: JsonOpt = False, config: ConfigOpt = None,
              set_: SetOpt = None) -> None:
     """Design optimum of one parameter (bounded Brent search) with its spread over load seeds."""
-    from tbmdyn.studies.optimize import optimize as run_optimize
+    from tbmdyn.studies import Execution, RunSettings
+    from tbmdyn.studies import optimize as run_optimize
 
     machine = _machine(config, set_)
-    result = run_optimize(machine, parameter, bounds, metric, maximize=maximize, xatol=xatol, maxiter=maxiter,
-                          repeats=repeats, refits=refits, transient=transient, duration=duration, dt=dt,
-                          seed=seed, jobs=jobs)
+    result = run_optimize(machine, parameter, bounds, metric, run=RunSettings(duration=duration, dt=dt,
+                          transient=transient, seed=seed), execution=Execution(jobs=jobs), maximize=maximize,
+                          xatol=xatol, maxiter=maxiter, repeats=repeats, refits=refits)
     if as_json:
         sys.stdout.write(json.dumps(result.to_dict(), indent=1) + "\n")
         return

@@ -27,7 +27,21 @@ class InputError(ValueError):
         return InputError(self.reason, source=self.source or source, key=self.key)
 
 
-def check_seed(seed: int | None, key: str = "--seed") -> None:
-    """A random seed must be ``None`` (the machine's ``loads.seed``) or a non-negative integer."""
-    if seed is not None and not seed >= 0:
-        raise InputError(f"must be >= 0, got {seed}", key=key)
+SEED_LIMIT = 2**63
+"""Seeds lie in [0, 2**63): they are stored as signed 64-bit integers."""
+
+
+def check_seed(seed: int | None, key: str = "seed") -> None:
+    """A random seed must be ``None`` (the machine's ``loads.seed``) or an integer in [0, 2**63)."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise InputError(f"must be an integer, got {seed!r}", key=key)
+    if not 0 <= seed < SEED_LIMIT:
+        raise InputError(f"must be in [0, 2**63), got {seed}", key=key)
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as one line, ``Type: message`` (newlines and runs of spaces folded)."""
+    msg = " ".join(str(exc).split())
+    return f"{exc.__class__.__name__}: {msg}" if msg else exc.__class__.__name__

@@ -11,7 +11,7 @@ from pathlib import Path
 from tbmdyn.errors import InputError
 
 
-def ensure_writable_dir(path: str | Path, key: str = "--output") -> Path:
+def ensure_writable_dir(path: str | Path, key: str = "output") -> Path:
     """Create ``path`` (a directory) if needed; unwritable -> :class:`InputError`."""
     p = Path(path)
     try:
@@ -23,7 +23,7 @@ def ensure_writable_dir(path: str | Path, key: str = "--output") -> Path:
     return p
 
 
-def check_output_file(path: str | Path, key: str = "--output") -> Path:
+def check_output_file(path: str | Path, key: str = "output") -> Path:
     """``path`` as a file to (over)write: its directory must exist and it must not be a directory."""
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
@@ -35,7 +35,7 @@ def check_output_file(path: str | Path, key: str = "--output") -> Path:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | Path, key: str = "--output") -> Iterator[Path]:
+def atomic_path(path: str | Path, key: str = "output") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
     target = check_output_file(path, key)
     parent = target.parent if str(target.parent) else Path(".")
@@ -57,6 +57,6 @@ def atomic_path(path: str | Path, key: str = "--output") -> Iterator[Path]:
             tmp_path.unlink()
 
 
-def write_text_atomic(path: str | Path, text: str, key: str = "--output") -> None:
+def write_text_atomic(path: str | Path, text: str, key: str = "output") -> None:
     with atomic_path(path, key) as tmp:
         tmp.write_text(text, encoding="utf-8")

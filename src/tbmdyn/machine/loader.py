@@ -19,28 +19,100 @@ from tbmdyn.errors import InputError
 from tbmdyn.machine.schema import Machine
 
 BUILTIN = "<built-in machine>"
+OVERRIDES = "overrides"
+"""What an error in an override names (the ``overrides`` parameter; the CLI shows ``--set``)."""
 
 
 def load_machine(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Machine:
     """Return the validated machine of ``path`` (``None``: the built-in default) with overrides.
 
-    ``overrides`` are ``"section.key=value"`` strings; the value is read as a TOML value
-    (``8.9e7``, ``[1, 2]``, ``"4 rpm"``) and, if that fails, as a plain string.
+    Parameters
+    ----------
+    path : str or Path, optional
+        A machine TOML file; ``None`` is the built-in machine of the paper.
+    overrides : sequence of str
+        ``"section.key=value"`` strings; the value is read as a TOML value (``8.9e7``, ``[1, 2]``,
+        ``"4 rpm"``) and, if that fails, as a plain string.
+
+    Returns
+    -------
+    Machine
+        The validated machine, SI values inside.
+
+    Raises
+    ------
+    InputError
+        One line naming the file (or ``--set``), the key and the reason.
+
+    Examples
+    --------
+    >>> from tbmdyn import load_machine
+    >>> load_machine(overrides=["operation.speed_rpm=4"]).operation.speed_rpm
+    4.0
     """
     source = str(path) if path is not None else BUILTIN
     data = read_toml(path) if path is not None else {}
-    set_paths = []
-    for text in overrides:
-        key, value = parse_override(text)
-        _assign(data, key, value, text)
-        set_paths.append(key)
-    try:
-        machine = Machine.model_validate(data)
-    except ValidationError as exc:
-        raise _as_input_error(exc, source, set_paths) from None
+    set_paths = apply_overrides(data, overrides)
+    machine = validate_machine(data, source=source, set_paths=set_paths)
     if path is not None:
         _resolve_relative_paths(machine, Path(path).parent, set_paths)
     return machine
+
+
+def machine_data(machine: Machine) -> dict[str, Any]:
+    """The machine as plain data (SI values) that re-validates to the same machine."""
+    return machine.model_dump(mode="python")
+
+
+def apply_overrides(data: dict[str, Any], overrides: Sequence[str], *, source: str = OVERRIDES) -> list[str]:
+    """Set each ``PATH=VALUE`` of ``overrides`` in the machine data ``data`` (changed in place).
+
+    A missing or absent (``None``) table on the way is created; a path through a value that is
+    not a table is an :class:`InputError` naming ``source``. Returns the paths set, in order.
+    """
+    paths = []
+    for text in overrides:
+        key, value = parse_override(text, source=source)
+        parts = key.split(".")
+        node = data
+        for i, part in enumerate(parts[:-1]):
+            child = node.get(part)
+            if child is None:  # not given, or an optional section that is absent (ring.bearing_rollers)
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise InputError(f"{'.'.join(parts[: i + 1])} is not a table", source=source, key=key)
+            node = child
+        node[parts[-1]] = value
+        paths.append(key)
+    return paths
+
+
+def validate_machine(data: dict[str, Any], *, source: str = BUILTIN, set_paths: Sequence[str] = (),
+                     set_source: str = OVERRIDES) -> Machine:
+    """Validate machine data; a failure is an :class:`InputError` that names ``source``, or
+    ``set_source`` when the offending key is one of ``set_paths`` (the overrides)."""
+    try:
+        return Machine.model_validate(data)
+    except ValidationError as exc:
+        raise _as_input_error(exc, source, set_paths, set_source) from None
+    except InputError as exc:
+        raise InputError(exc.reason, source=exc.source or source, key=exc.key) from None
+
+
+def parameter_paths() -> list[str]:
+    """Every parameter path of the machine file (sections and keys, ``drive.motor_inertia``)."""
+    out: list[str] = []
+
+    def walk(model: type[BaseModel], prefix: str) -> None:
+        for key, fld in model.model_fields.items():
+            path = f"{prefix}{key}"
+            out.append(path)
+            sub = _model_of(fld.annotation)
+            if sub is not None:
+                walk(sub, path + ".")
+
+    walk(Machine, "")
+    return out
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -60,29 +132,22 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise InputError(f"not valid TOML ({exc})", source=str(p)) from None
 
 
-def parse_override(text: str) -> tuple[str, Any]:
-    """Split ``PATH=VALUE`` and read VALUE as a TOML value, else as a string."""
+def parse_value(raw: str) -> Any:
+    """Read a value as TOML (``8.9e7``, ``[1, 2]``, ``"4 rpm"``, ``true``), else as a plain string."""
+    raw = raw.strip()
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def parse_override(text: str, *, source: str = OVERRIDES) -> tuple[str, Any]:
+    """Split ``PATH=VALUE`` and read VALUE with :func:`parse_value`."""
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise InputError(f"expected PATH=VALUE, got {text!r}", source="--set")
-    raw = raw.strip()
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key, value
-
-
-def _assign(data: dict[str, Any], key: str, value: Any, text: str) -> None:
-    parts = key.split(".")
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise InputError(f"{'.'.join(parts[: i + 1])} is not a table", source="--set", key=key)
-        node = child
-    node[parts[-1]] = value
+        raise InputError(f"expected PATH=VALUE, got {text!r}", source=source)
+    return key, parse_value(raw)
 
 
 def _field_names_at(loc: Sequence[str | int]) -> list[str]:
@@ -122,7 +187,7 @@ def _sets_a_named_key(section: str, message: str, set_paths: Sequence[str]) -> b
                for p in set_paths)
 
 
-def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str]) -> InputError:
+def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str], set_source: str) -> InputError:
     err = exc.errors()[0]
     loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
     msg = str(err["msg"]).removeprefix("Value error, ")
@@ -146,7 +211,7 @@ def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str])
     from_set = (source == BUILTIN and bool(set_paths)) or any(
         key == p or key.startswith((p + ".", p + "[")) or (kind == "extra_forbidden" and p.startswith(key + "."))
         for p in set_paths)
-    where = "--set" if from_set else source
+    where = set_source if from_set else source
     return InputError(msg, source=where, key=key or None)
 
 

@@ -20,29 +20,21 @@ Fits and repeats run in worker processes (``jobs``; 1 = this process).
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from tbmdyn.errors import InputError, check_seed
+from tbmdyn import api
+from tbmdyn.errors import InputError
+from tbmdyn.machine.loader import machine_data
 from tbmdyn.machine.schema import Machine
-from tbmdyn.studies.sweep import (
-    DEFAULT_TRANSIENT,
-    Metric,
-    _check_path,
-    _exit_with_parent,
-    _mp_context,
-    case_machine,
-    check_metrics,
-    evaluate_case,
-    machine_data,
-    make_case,
-    parse_metric,
-)
+from tbmdyn.studies.cases import case_machine, check_path, make_case
+from tbmdyn.studies.evaluate import Evaluator, evaluate_case
+from tbmdyn.studies.executors import process_map
+from tbmdyn.studies.metrics import Metric, check_metrics, parse_metric
+from tbmdyn.studies.settings import Execution, RunSettings
 
 __all__ = ["PAPER_OPTIMA", "OptimizeResult", "optimize", "parse_bounds"]
 
@@ -55,9 +47,9 @@ def parse_bounds(text: str) -> tuple[float, float]:
     try:
         lo, hi = float(lo_s), float(hi_s)
     except ValueError:
-        raise InputError(f"expected LO:HI (two numbers), got {text!r}", source="--bounds") from None
+        raise InputError(f"expected LO:HI (two numbers), got {text!r}", key="bounds") from None
     if not sep or not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
-        raise InputError(f"expected LO:HI with LO < HI, got {text!r}", source="--bounds")
+        raise InputError(f"expected LO:HI with LO < HI, got {text!r}", key="bounds")
     return lo, hi
 
 
@@ -182,66 +174,82 @@ def _eval_task(payload: dict[str, Any], x: float, seed: int) -> dict[str, Any]:
     return {"seed": seed, "value": _value(payload, x, seed)}
 
 
-def _map(fn: Callable[..., dict[str, Any]], args: Sequence[tuple[Any, ...]], jobs: int) -> list[dict[str, Any]]:
-    if jobs <= 1 or len(args) <= 1:
-        return [fn(*a) for a in args]
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=_mp_context(),
-                             initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
-        futures = [pool.submit(fn, *a) for a in args]
-        return [f.result() for f in futures]
-
-
 def optimize(machine: Machine, parameter: str, bounds: tuple[float, float] | str, metric: str | Metric, *,
-             maximize: bool = False, xatol: float | None = None, maxiter: int = 40, repeats: int = 5,
-             refits: int = 0, transient: float | None = None, duration: float | None = None,
-             dt: float | None = None, seed: int | None = None, jobs: int | None = None,
-             evaluator: Callable[..., dict[str, float]] | None = None) -> OptimizeResult:
+             run: RunSettings | None = None, execution: Execution | None = None, maximize: bool = False,
+             xatol: float | None = None, maxiter: int = 40, repeats: int = 5, refits: int = 0,
+             evaluator: Evaluator | None = None) -> OptimizeResult:
     """Minimize (or maximize) ``metric`` over ``parameter`` in ``bounds``; see the module docstring.
 
-    ``xatol``: absolute tolerance on the parameter (default 1e-3 of the interval);
-    ``repeats``/``refits``: extra load seeds for the uncertainty; ``duration``/``dt``: None = the
-    machine's solver settings; ``transient``: seconds skipped (default 1 s).
-    """
-    from tbmdyn import api
+    Parameters
+    ----------
+    machine : Machine
+        The base machine.
+    parameter : str
+        A machine path (``drive.motor_shaft_stiffness``) or a pseudo-parameter (``mass-fraction``).
+    bounds : (float, float) or str
+        ``(lo, hi)`` or ``"LO:HI"``, lo < hi.
+    metric : str or Metric
+        Any sweep metric (``p2p:center.z``, ``freq:2``).
+    run : RunSettings, optional
+        Duration, step, transient and base seed (defaults: the machine's).
+    execution : Execution, optional
+        ``jobs``: worker processes for the fits and repeats (None: one per core; 1: this process).
+    maximize : bool
+        Maximize instead.
+    xatol : float, optional
+        Absolute tolerance on the parameter (default 1e-3 of the interval).
+    maxiter : int
+        Most evaluations of one fit.
+    repeats, refits : int
+        Extra load seeds for the value at the optimum, and whole refits with other seeds.
+    evaluator : callable, optional
+        Replaces :func:`tbmdyn.studies.evaluate.evaluate_case`.
 
-    _check_path(parameter, "--parameter")
+    Returns
+    -------
+    OptimizeResult
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> res = tbmdyn.optimize(tbmdyn.load_machine(), "drive.motor_shaft_stiffness", (4e6, 9e7), "freq:2",
+    ...                       maximize=True, repeats=0)
+    >>> res.at_bound
+    True
+    """
+    run = run or RunSettings()
+    execution = execution or Execution()
+    check_path(parameter, "parameter")
     lo, hi = parse_bounds(bounds) if isinstance(bounds, str) else (float(bounds[0]), float(bounds[1]))
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise InputError(f"expected LO < HI, got {lo:g}:{hi:g}", source="--bounds")
+        raise InputError(f"expected LO < HI, got {lo:g}:{hi:g}", key="bounds")
     m = metric if isinstance(metric, Metric) else parse_metric(metric)
-    trans = float(DEFAULT_TRANSIENT if transient is None else transient)
-    if repeats < 0 or refits < 0:
-        raise InputError("must be >= 0", source="--repeats" if repeats < 0 else "--refits")
+    trans = run.transient_s
+    for name, value in (("repeats", repeats), ("refits", refits)):
+        if value < 0:
+            raise InputError("must be >= 0", key=name)
     if maxiter < 1:
-        raise InputError("must be >= 1", source="--maxiter")
-    if jobs is not None and jobs < 1:
-        raise InputError(f"needs at least 1, got {jobs}", source="--jobs")
-    check_seed(seed)
+        raise InputError("must be >= 1", key="maxiter")
     tol = float((hi - lo) * 1e-3 if xatol is None else xatol)
     if not tol > 0:
-        raise InputError("must be > 0", source="--xatol")
-    if seed is not None:
+        raise InputError("must be > 0", key="xatol")
+    if run.seed is not None:
         machine = machine.model_copy(deep=True)
-        machine.loads.seed = int(seed)
+        machine.loads.seed = int(run.seed)
     base = machine_data(machine)
     for x in (lo, hi, 0.5 * (lo + hi)):  # bad values -> exit 2 before any work
-        probe = case_machine(base, make_case([(parameter, x)], machine).overrides, source="--parameter")
+        probe = case_machine(base, make_case([(parameter, x)], machine).overrides, source="parameter")
         if not m.modal:
-            dur = probe.solver.duration if duration is None else duration
-            if not 0 <= trans < dur:
-                raise InputError(f"the transient {trans:g} s must be shorter than the duration {dur:g} s",
-                                 source="--transient")
+            run.check_window(probe.solver.duration)
     check_metrics([m], api.build(machine).dofs)
     base_seed = int(machine.loads.seed)
     payload = {"machine": machine, "base": base, "parameter": parameter, "bounds": (lo, hi), "metric": m.text,
                "maximize": maximize, "xatol": tol, "maxiter": int(maxiter), "transient": trans,
-               "duration": duration, "dt": dt, "evaluator": evaluator}
-    n_jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
-    fits = _map(_fit_task, [(payload, base_seed + k) for k in range(refits + 1)], n_jobs)
+               "duration": run.duration, "dt": run.dt, "evaluator": evaluator}
+    n_jobs = execution.processes(refits + 1 + repeats)
+    fits = process_map(_fit_task, [(payload, base_seed + k) for k in range(refits + 1)], n_jobs)
     main = fits[0]
-    reps = _map(_eval_task, [(payload, main["x"], base_seed + k) for k in range(1, repeats + 1)], n_jobs)
+    reps = process_map(_eval_task, [(payload, main["x"], base_seed + k) for k in range(1, repeats + 1)], n_jobs)
     history = pd.DataFrame(main["history"], columns=["x", "value"])
     history.index.name = "evaluation"
     return OptimizeResult(

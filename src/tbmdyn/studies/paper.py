@@ -39,23 +39,25 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tbmdyn.errors import InputError, check_seed
-from tbmdyn.machine.schema import PAPER_PINION_AZIMUTHS_DEG, Machine
-from tbmdyn.studies.sweep import (
-    CUTTERHEAD_TOTAL_MASS,
-    Case,
-    SweepResult,
-    run_sweep,
-    toml_value,
+from tbmdyn import api
+from tbmdyn.errors import InputError
+from tbmdyn.files import ensure_writable_dir, write_text_atomic
+from tbmdyn.machine.schema import Machine
+from tbmdyn.studies.cases import CUTTERHEAD_TOTAL_MASS, Case, toml_value
+from tbmdyn.studies.figures import layout_figure, mass_figure, shaft_figure, speed_figure
+from tbmdyn.studies.settings import DEFAULT_TRANSIENT, Execution, RunSettings
+from tbmdyn.studies.sweep import SweepResult, run_sweep
+from tbmdyn.studies.tables import (
+    ENGINEERING_SPEEDS_RPM,
+    LAYOUTS,
+    SPEED_SWEEP_RPM,
+    TABLE5,
+    TABLE6,
 )
+from tbmdyn.style import save_figure
 
 __all__ = [
-    "ENGINEERING_SPEEDS_RPM",
     "STUDIES",
-    "TABLE5",
-    "TABLE6",
-    "UNEVEN_AZIMUTHS_DEG",
-    "UNIFORM_AZIMUTHS_DEG",
     "StudyResult",
     "run_studies",
     "run_study",
@@ -64,28 +66,7 @@ __all__ = [
 
 STUDIES = ("mass-ratio", "speed", "layout", "motor-shaft")
 
-TABLE5 = (  # center block %, center block kg, split %, split kg   [T5]
-    (40.0, 25600.0, 15.0, 9600.0),
-    (45.0, 28800.0, 13.75, 8800.0),
-    (50.0, 32000.0, 12.5, 8000.0),
-    (55.0, 35200.0, 11.25, 7200.0),
-    (60.0, 38400.0, 10.0, 6400.0),
-)
-TABLE6 = (  # name, shaft length m, torsional stiffness N*m/rad   [T6]
-    ("solid short", 0.5, 8.90e7),
-    ("solid long", 8.5, 5.23e6),
-    ("hollow long", 8.5, 4.09e6),
-)
-ENGINEERING_SPEEDS_RPM = (1.44, 2.7, 4.0, 5.44, 6.85)  # [§4.2]
-SPEED_SWEEP_RPM = tuple(float(v) for v in np.round(np.arange(1.0, 7.0 + 1e-9, 0.25), 6))
-UNIFORM_AZIMUTHS_DEG = tuple(45.0 * k for k in range(8))
-UNEVEN_AZIMUTHS_DEG = (15.0, 60.0, 100.0, 165.0, 200.0, 250.0, 290.0, 345.0)
-"""[assumed] An example of an uneven layout (the paper's Fig. 13 gives no azimuths)."""
-LAYOUTS = {"uniform": UNIFORM_AZIMUTHS_DEG, "symmetric": tuple(PAPER_PINION_AZIMUTHS_DEG),
-           "uneven": UNEVEN_AZIMUTHS_DEG}
-
 DEFAULT_DURATION = 10.0
-DEFAULT_TRANSIENT = 1.0
 DEFAULT_REPLICATES = 3
 MAX_WINDOW_S = 60.0
 
@@ -339,180 +320,25 @@ def _shaft_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-# ----------------------------------------------------------------------------------------------
-# figures
-# ----------------------------------------------------------------------------------------------
-
-
-def _palette() -> dict[str, str]:
-    from tbmdyn.style import OKABE_ITO
-
-    return OKABE_ITO
-
-
-def _mean_std(summary: pd.DataFrame, metric: str, scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """A metric's mean and its spread over load seeds (0 with one seed), times ``scale``."""
-    return (summary["mean"][metric].to_numpy(float) * scale,
-            summary["std"][metric].fillna(0.0).to_numpy(float) * scale)
-
-
-def _errorbar(ax, x, summary: pd.DataFrame, metric: str, scale: float, label: str, color: str,
-              marker: str = "o", ls: str = "-") -> None:
-    y, e = _mean_std(summary, metric, scale)
-    ax.errorbar(x, y, yerr=e, color=color, marker=marker, ms=3.5, lw=1.1, ls=ls, capsize=2, label=label)
-
-
-def _figure(nrows: int = 1, ncols: int = 2, size: tuple[float, float] = (10.0, 3.8)):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    return fig, axes.ravel()
-
-
-def _mass_panel(ax, x: np.ndarray, rows: np.ndarray, summary: pd.DataFrame, body: str,
-                colors: tuple[str, str], optimum: tuple[float, str, str]) -> None:
-    """Amplitude (half p-p) and RMS of ``body``'s axial displacement against ``x``; Table 5 rows ringed."""
-    _errorbar(ax, x, summary, f"p2p:{body}.z", 0.5e3, "amplitude (half p-p), axial", colors[0])
-    _errorbar(ax, x, summary, f"rms:{body}.z", 1e3, "RMS, axial", colors[1], marker="s", ls="--")
-    ax.plot(x[rows], summary["mean"][f"p2p:{body}.z"].to_numpy()[rows] * 0.5e3, "o", mfc="none",
-            mec=_palette()["black"], ms=8, label="Table 5 rows")
-    at, label, color = optimum
-    ax.axvline(at, color=color, ls=":", lw=1.2, label=label)
-    ax.legend(loc="best")
-
-
-def _mass_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
-    c = _palette()
-    fig, (ax1, ax2) = _figure()
-    pct = np.asarray(summary.index, float)
-    table5 = np.isin(pct, [r[0] for r in TABLE5])
-    _mass_panel(ax1, (100.0 - pct) / 4, table5, summary, "split*", (c["blue"], c["sky"]),
-                (13.0, "paper's optimum 13 %", c["vermillion"]))
-    ax1.set(xlabel="mass of each split (% of the 64 000 kg cutterhead)", ylabel="split displacement (mm)",
-            title="(a) splits (largest of four)")
-    _mass_panel(ax2, pct, table5, summary, "center", (c["vermillion"], c["orange"]),
-                (53.0, "paper's optimum 53 %", c["blue"]))
-    ax2.set(xlabel="center block mass (% of the 64 000 kg cutterhead)", ylabel="center block displacement (mm)",
-            title="(b) center block")
-    fig.suptitle("Cutterhead mass ratio and vibration amplitude (counterpart of the paper's Fig. 11)")
-    return fig
-
-
-def _speed_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
-    c = _palette()
-    fig, (ax1, ax2) = _figure()
-    speed = np.asarray(summary.index, float)
-    eng = np.isin(speed, ENGINEERING_SPEEDS_RPM)
-    try:
-        from tbmdyn import api
-
-        avoid = api.modal(machine).campbell.speeds_to_avoid_rpm
-    except Exception:  # the figure does without the resonance marks
-        avoid = []
-    for ax, metric, scale, label, color, unit in (
-            (ax1, "radial-rms:center", 1e3, "radial RMS", c["blue"], "mm"),
-            (ax2, "rms:center.rz", 1e3, "torsional RMS (rz)", c["vermillion"], "mrad")):
-        _errorbar(ax, speed, summary, metric, scale, label, color)
-        ax.plot(speed[eng], summary["mean"][metric].to_numpy()[eng] * scale, "D", mfc="none", mec=c["black"],
-                ms=7, label="engineering speeds")
-        for i, s in enumerate(avoid):
-            ax.axvline(s, color="#999999", lw=0.7, ls="--", label="our speeds to avoid" if i == 0 else None)
-        ax.set_xlabel("cutterhead speed (rpm)")
-        ax.set_ylabel(f"center block {label} ({unit})")
-    ax1.axvspan(3.0, 4.0, color=c["sky"], alpha=0.2, label="paper: radial peak 3-4 rpm")
-    ax2.axvline(2.2, color=c["green"], lw=1.2, ls=":", label="paper: least torsional RMS 2.2 rpm")
-    ax1.set_title("(a) radial vibration")
-    ax2.set_title("(b) torsional vibration")
-    for ax in (ax1, ax2):
-        ax.legend(loc="best")
-    fig.suptitle("Cutterhead speed and vibration RMS (counterpart of the paper's Fig. 12)")
-    return fig
-
-
-def _bars(ax, summary: pd.DataFrame, metrics: Sequence[tuple[str, str]], scale: float, colors: Sequence[str],
-          labels: Sequence[str]) -> None:
-    x = np.arange(len(summary.index))
-    w = 0.8 / len(metrics)
-    for i, (metric, name) in enumerate(metrics):
-        y, e = _mean_std(summary, metric, scale)
-        ax.bar(x + (i - (len(metrics) - 1) / 2) * w, y, w * 0.92, yerr=e, capsize=2, color=colors[i], label=name)
-    ax.set_xticks(x, labels)
-
-
-def _layout_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
-    c = _palette()
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(12.0, 3.8), layout="constrained")
-    gs = fig.add_gridspec(1, 3, width_ratios=[1.0, 1.4, 1.4])
-    axp = fig.add_subplot(gs[0], projection="polar")
-    colors = [c["blue"], c["vermillion"], c["green"]]
-    for i, (name, az) in enumerate(LAYOUTS.items()):
-        th = np.radians(az)
-        axp.plot(th, np.full(len(th), 1.0 + 0.25 * i), "o", color=colors[i], ms=5, label=name)
-    axp.set_rticks([])
-    axp.set_title("pinion azimuths (deg)")
-    axp.legend(loc="upper center", bbox_to_anchor=(0.5, -0.05), ncol=3)
-    ax1 = fig.add_subplot(gs[1])
-    ax2 = fig.add_subplot(gs[2])
-    names = list(summary.index)
-    _bars(ax1, summary, [("radial-rms:center", "center block RMS"), ("radial-max:center", "center block max"),
-                         ("radial-rms:ring", "ring gear RMS")], 1e3, [c["blue"], c["sky"], c["orange"]], names)
-    ax1.set_ylabel("radial vibration (mm)")
-    ax1.set_title("(a) radial")
-    _bars(ax2, summary, [("rms:center.rz", "center block RMS"), ("p2p:center.rz", "center block p-p")], 1e3,
-          [c["vermillion"], c["purple"]], names)
-    ax2.set_ylabel("torsional vibration (mrad)")
-    ax2.set_title("(b) torsional")
-    for ax in (ax1, ax2):
-        ax.set_xlabel("gear layout")
-        ax.legend(loc="best")
-    fig.suptitle("Gear layout and cutterhead vibration (counterpart of the paper's Figs. 13-14)")
-    return fig
-
-
-def _shaft_figure(summary: pd.DataFrame, spec: _Spec, machine: Machine):
-    c = _palette()
-    fig, (ax1, ax2) = _figure()
-    names = [f"{n}\n{k:.3g} N·m/rad" for n, _, k in TABLE6]
-    _bars(ax1, summary, [("radial-rms:pinion*", "radial vibration RMS"),
-                         ("p2p:pinion*.[hv]", "radial vibration p-p (h, v)"),
-                         ("summary:pinion*.radial:max_abs", "max radial displacement")], 1e3,
-          [c["blue"], c["sky"], c["orange"]], names)
-    ax1.axhline(0.035, color=c["vermillion"], ls=":", lw=1.2, label="paper: solid short <= 0.035 mm")
-    ax1.set_ylabel("pinion displacement (mm, largest of 8)")
-    ax1.set_title("(a) gear radial vibration")
-    _bars(ax2, summary, [("rms:motor*.rz-pinion*.rz", "shaft twist RMS"),
-                         ("p2p:motor*.rz-pinion*.rz", "shaft twist p-p")], 1e3, [c["purple"], c["vermillion"]], names)
-    ax2.set_ylabel("motor - pinion twist (mrad, largest of 8)")
-    ax2.set_title("(b) torsion across the motor shaft")
-    for ax in (ax1, ax2):
-        ax.set_xlabel("motor connection shaft (Table 6)")
-        ax.legend(loc="best")
-    fig.suptitle("Motor connection shaft and gear vibration (counterpart of the paper's Fig. 15)")
-    return fig
-
-
 SPECS = {
     "mass-ratio": _Spec(
         "mass-ratio", "Split mass ratio", "Table 5, Fig. 11", "center_mass_pct",
         ("p2p:center.z", "rms:center.z", "p2p:split*.z", "rms:split*.z", "radial-rms:center"),
-        _mass_cases, _mass_figure, _mass_findings),
+        _mass_cases, mass_figure, _mass_findings),
     "speed": _Spec(
         "speed", "Cutterhead speed", "Fig. 12", "speed_rpm",
         ("radial-rms:center", "rms:center.rz", "rms:center.z"),
-        _speed_cases, _speed_figure, _speed_findings, per_case_duration=_speed_duration),
+        _speed_cases, speed_figure, _speed_findings, per_case_duration=_speed_duration),
     "layout": _Spec(
         "layout", "Gear layout", "Figs. 13-14", "layout",
         ("radial-rms:center", "radial-max:center", "rms:center.rz", "p2p:center.rz", "radial-rms:ring",
          "radial-rms:pinion*"),
-        _layout_cases, _layout_figure, _layout_findings),
+        _layout_cases, layout_figure, _layout_findings),
     "motor-shaft": _Spec(
         "motor-shaft", "Motor connection shaft", "Table 6, Fig. 15", "shaft",
         ("radial-rms:pinion*", "summary:pinion*.radial:max_abs", "p2p:pinion*.[hv]", "rms:motor*.rz-pinion*.rz",
          "p2p:motor*.rz-pinion*.rz", "rms:pinion*.rz"),
-        _shaft_cases, _shaft_figure, _shaft_findings),
+        _shaft_cases, shaft_figure, _shaft_findings),
 }
 
 
@@ -544,40 +370,65 @@ def _spec(name: str) -> _Spec:
 
         close = difflib.get_close_matches(name, [*STUDIES, "all"], n=1, cutoff=0.4)
         hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise InputError(f"unknown study {name!r}{hint} (studies: {', '.join(STUDIES)}, all)", source="study")
+        raise InputError(f"unknown study {name!r}{hint} (studies: {', '.join(STUDIES)}, all)", key="study")
     return SPECS[name]
 
 
-def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: float | None = None,
-              transient: float | None = None, dt: float | None = None, seed: int | None = None,
-              replicates: int = DEFAULT_REPLICATES, quick: bool = False, progress: bool = False,
-              jobs: int | None = None, workers: int | None = None, scheduler: str | None = None,
+def run_study(name: str, machine: Machine, out_dir: str | Path, *, run: RunSettings | None = None,
+              execution: Execution | None = None, replicates: int = DEFAULT_REPLICATES, quick: bool = False,
               overwrite: bool = False) -> StudyResult:
     """Run the paper's study ``name`` on ``machine``; write its data, figure and findings.
 
-    ``duration``: machine time per case (None: 10 s; the speed study: at least one revolution
-    after the transient); ``transient``: seconds skipped (default 1 s); ``replicates``: load
-    seeds per case; ``quick``: fewer values (Table 5 rows only, speeds 1-7 rpm in 1 rpm steps
-    plus the engineering speeds). Execution options as :func:`tbmdyn.studies.sweep.run_sweep`.
-    """
-    from tbmdyn import api
-    from tbmdyn.files import ensure_writable_dir, write_text_atomic
+    Parameters
+    ----------
+    name : str
+        ``mass-ratio``, ``speed``, ``layout`` or ``motor-shaft`` (:data:`STUDIES`).
+    machine : Machine
+        The base machine.
+    out_dir : str or Path
+        Folder for ``NAME.nc`` (the sweep store), ``NAME.csv``, the figure (PNG, SVG) and the
+        findings (markdown, CSV).
+    run : RunSettings, optional
+        ``duration``: machine time per case (None: 10 s; the speed study: at least one revolution
+        after the transient); ``transient`` (default 1 s); ``dt``; ``seed`` (the first replicate's
+        load seed; replicate k uses seed + k).
+    execution : Execution, optional
+        Processes or Dask, as for :func:`tbmdyn.sweep`.
+    replicates : int
+        Load seeds per case (default 3).
+    quick : bool
+        Fewer values (Table 5 rows only, speeds 1-7 rpm in 1 rpm steps plus the engineering speeds).
+    overwrite : bool
+        Start the study's store afresh.
 
+    Returns
+    -------
+    StudyResult
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> from tbmdyn.studies import RunSettings
+    >>> res = tbmdyn.run_study("motor-shaft", tbmdyn.load_machine(), getfixture("tmp_path"),
+    ...                        run=RunSettings(duration=1.0, transient=0.3), replicates=1, quick=True)
+    >>> list(res.summary.index)
+    ['solid short', 'solid long', 'hollow long']
+    """
+    run = run or RunSettings()
     spec = _spec(name)
-    if replicates < 1:
-        raise InputError(f"needs at least 1, got {replicates}", source="--replicates")
-    check_seed(seed)
+    if isinstance(replicates, bool) or not isinstance(replicates, int) or replicates < 1:
+        raise InputError(f"needs at least 1, got {replicates!r}", key="replicates")
     api.mean_load_vector(api.build(machine))  # a machine whose model or loads fail: exit 2 before any case
-    out = ensure_writable_dir(out_dir)
-    trans = DEFAULT_TRANSIENT if transient is None else float(transient)
-    dur = duration
+    out = ensure_writable_dir(out_dir, key="out_dir")
+    trans = run.transient_s
+    dur = run.duration
     if dur is None and spec.per_case_duration is None:
         dur = max(DEFAULT_DURATION, trans + 1.0)
     cases = study_cases(name, machine, replicates=replicates, quick=quick, transient=trans, duration=dur,
-                        seed=seed)
-    result = run_sweep(machine, cases, spec.metrics, out / f"{name}.nc", transient=trans, duration=dur, dt=dt,
-                       seed_mode="common", jobs=jobs, workers=workers, scheduler=scheduler, progress=progress,
-                       overwrite=overwrite, description=f"study {name}")
+                        seed=run.seed)
+    result = run_sweep(machine, cases, spec.metrics, out / f"{name}.nc",
+                       run=RunSettings(duration=dur, dt=run.dt, transient=trans), execution=execution,
+                       seed_mode="common", overwrite=overwrite, description=f"study {name}")
     data = result.frame()
     order = [v for v, _ in spec.cases(machine, quick)]
     summary = _summarize(data, spec.parameter, spec.metrics, order)
@@ -590,29 +441,26 @@ def run_study(name: str, machine: Machine, out_dir: str | Path, *, duration: flo
             + (f"; {len(failed)} case(s) failed (see {name}.nc)" if len(failed) else ""))
     files = {"store": result.store}
     csv_path = out / f"{name}.csv"
-    write_text_atomic(csv_path, data.to_csv(), key="--output")
+    write_text_atomic(csv_path, data.to_csv(), key="out_dir")
     files["csv"] = csv_path
-    from tbmdyn.style import save_figure
-
-    fig = spec.figure(summary, spec, machine)
+    fig = spec.figure(summary, machine)
     files.update({f"figure_{k}": v for k, v in save_figure(fig, out, name, formats=("png", "svg")).items()})
     res = StudyResult(name=name, title=spec.title, figure_ref=spec.figure_ref, data=data, summary=summary,
                       findings=findings, files=files, sweep=result,
                       settings={"description": desc, "replicates": replicates, "transient": trans,
                                 "duration": dur, "quick": quick, "metrics": list(spec.metrics)})
     md = out / f"{name}-findings.md"
-    write_text_atomic(md, res.markdown(), key="--output")
+    write_text_atomic(md, res.markdown(), key="out_dir")
     fcsv = out / f"{name}-findings.csv"
-    write_text_atomic(fcsv, findings.to_csv(index=False), key="--output")
+    write_text_atomic(fcsv, findings.to_csv(index=False), key="out_dir")
     files.update(findings_md=md, findings_csv=fcsv)
     return res
 
 
 def run_studies(names: str | Sequence[str], machine: Machine, out_dir: str | Path, **kwargs: Any
                 ) -> list[StudyResult]:
-    """Run several studies (``"all"``: the four); also writes ``findings.md`` with every table."""
-    from tbmdyn.files import write_text_atomic
-
+    """Run several studies (``"all"``: the four) with :func:`run_study`'s keywords; also writes
+    ``findings.md`` with every table."""
     if isinstance(names, str):
         names = list(STUDIES) if names == "all" else [names]
     for n in names:
@@ -621,5 +469,5 @@ def run_studies(names: str | Sequence[str], machine: Machine, out_dir: str | Pat
     if len(results) > 1:
         text = "# The paper's parameter studies: our findings beside the paper's\n\n" + "\n".join(
             r.markdown() for r in results)
-        write_text_atomic(Path(out_dir) / "findings.md", text, key="--output")
+        write_text_atomic(Path(out_dir) / "findings.md", text, key="out_dir")
     return results

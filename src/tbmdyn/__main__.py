@@ -1,0 +1,5 @@
+"""``python -m tbmdyn``: the command line."""
+
+from tbmdyn.cli import main
+
+main()

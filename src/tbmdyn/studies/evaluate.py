@@ -1,0 +1,180 @@
+"""Evaluating cases: the only place a sweep touches the analyses (:mod:`tbmdyn.api`).
+
+:func:`evaluate_case` gives a machine's metric values; :func:`evaluate_cases` the same for
+machines that share their loads, integrated together; :func:`run_case_task` is the worker task
+(one case, never raises); :func:`iter_batched` runs tasks in this process, batching those that can
+share a run.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import socket
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from tbmdyn import api
+from tbmdyn.analysis.response import load_signature, simulate_models
+from tbmdyn.errors import InputError, one_line
+from tbmdyn.machine.schema import Machine
+from tbmdyn.studies.cases import case_machine
+from tbmdyn.studies.metrics import CaseError, Metric, metrics_from_response, parse_metric, parse_metrics
+from tbmdyn.studies.settings import DEFAULT_TRANSIENT
+
+__all__ = ["BATCH_CASES", "Evaluator", "evaluate_case", "evaluate_cases", "iter_batched", "run_case_task"]
+
+BATCH_CASES = 8
+"""In this process, up to this many pending cases whose machines have the same loads (and seed,
+duration and step) are integrated together (:func:`tbmdyn.analysis.response.simulate_models`)."""
+
+def _modal_values(machine: Machine, metrics: Sequence[Metric]) -> dict[str, float]:
+    """The ``freq:`` metrics of ``metrics`` from :func:`tbmdyn.api.modal`."""
+    out: dict[str, float] = {}
+    modal_metrics = [m for m in metrics if m.modal]
+    if modal_metrics:
+        freqs = np.asarray(api.modal(machine).frequencies_hz)
+        for m in modal_metrics:
+            if m.mode > len(freqs):
+                raise CaseError(f"{m.text}: mode {m.mode} does not exist (the model has {len(freqs)} modes)")
+            out[m.text] = float(freqs[m.mode - 1])
+    return out
+
+
+def evaluate_case(machine: Machine, metrics: Sequence[Metric | str], *, transient: float = DEFAULT_TRANSIENT,
+                  seed: int | None = None, duration: float | None = None,
+                  dt: float | None = None) -> dict[str, float]:
+    """Metric text -> value for one machine: the only place a sweep touches the analyses.
+
+    ``freq:`` metrics come from :func:`tbmdyn.api.modal`; the others from one
+    :func:`tbmdyn.api.simulate` run (``duration``/``dt``: None = the machine's solver settings,
+    ``seed`` the load seed) measured after ``transient`` seconds.
+    """
+    metrics = parse_metrics(metrics)
+    out = _modal_values(machine, metrics)
+    if len(out) < len(metrics):
+        response = api.simulate(machine, duration=duration, dt=dt, seed=seed)
+        out.update(metrics_from_response(response, metrics, transient=transient))
+    return {m.text: out[m.text] for m in metrics}
+
+
+def evaluate_cases(machines: Sequence[Machine], metrics: Sequence[Metric | str], *,
+                   transient: float = DEFAULT_TRANSIENT, seed: int | None = None, duration: float | None = None,
+                   dt: float | None = None, tbms: Sequence[Any] | None = None) -> list[dict[str, float]]:
+    """:func:`evaluate_case` for each of ``machines``, their time responses integrated together.
+
+    The machines must have the same loads (:func:`tbmdyn.analysis.response.load_signature`) and
+    the same resolved duration, step and output decimation; ``tbms`` are their compiled models
+    if already built. The values equal :func:`evaluate_case`'s. Raises what it raises, and
+    ValueError for machines that cannot share a run.
+    """
+    metrics = parse_metrics(metrics)
+    outs = [_modal_values(machine, metrics) for machine in machines]
+    if any(not m.modal for m in metrics):
+        runs = {(s.duration if duration is None else duration, s.dt if dt is None else dt, s.output_every)
+                for s in (machine.solver for machine in machines)}
+        if len(runs) != 1:
+            raise ValueError(f"evaluate_cases: the machines differ in duration, dt or output_every: {sorted(runs)}")
+        (run_duration, run_dt, output_every), = runs
+        models = list(tbms) if tbms is not None else [api.build(machine) for machine in machines]
+        responses = simulate_models(models, duration=run_duration, dt=run_dt, seed=seed, output_every=output_every)
+        for out, response in zip(outs, responses, strict=True):
+            out.update(metrics_from_response(response, metrics, transient=transient))
+    return [{m.text: out[m.text] for m in metrics} for out in outs]
+
+
+Evaluator = Callable[..., dict[str, float]]
+
+
+
+
+def run_case_task(payload: dict[str, Any]) -> dict[str, Any]:
+    """Evaluate one case (runs in a worker); never raises: failures come back as ``failed``."""
+    t0 = time.perf_counter()
+    out = {"index": payload["index"], "key": payload["key"], "status": "failed", "values": {},
+           "error": "", "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    try:
+        machine = case_machine(payload["base"], payload["overrides"])
+        evaluator = payload.get("evaluator") or evaluate_case
+        metrics = parse_metrics(payload["metrics"])
+        values = evaluator(machine, metrics, transient=payload["transient"], seed=payload["seed"],
+                           duration=payload["duration"], dt=payload["dt"])
+        out["values"] = {m.text: float(values[m.text]) for m in metrics}
+        out["status"] = "done"
+    except InputError as exc:
+        out["error"] = exc.message
+    except CaseError as exc:
+        out["error"] = " ".join(str(exc).split())
+    except Exception as exc:  # recorded per case, the sweep goes on
+        out["error"] = one_line(exc)
+    out["elapsed_s"] = time.perf_counter() - t0
+    return out
+
+
+
+def _batches(payloads: Sequence[dict[str, Any]]) -> list[list[tuple[dict[str, Any], Any, Any]]]:
+    """The payloads in groups of up to :data:`BATCH_CASES` that :func:`evaluate_cases` can run
+    together (default evaluator, time metrics, same seed, duration, step and loads), each with its
+    machine and compiled model; the others alone (machine and model None). In payload order of
+    each group's first case."""
+    def batchable(p: dict[str, Any]) -> bool:
+        return p.get("evaluator") is None and any(not parse_metric(m).modal for m in p["metrics"])
+
+    runs = [(p["seed"], p["duration"], p["dt"]) for p in payloads]
+    counts = collections.Counter(runs)
+    order: list[list[tuple[dict[str, Any], Any, Any]]] = []
+    open_groups: dict[str, list[tuple[dict[str, Any], Any, Any]]] = {}
+    for p, run in zip(payloads, runs, strict=True):
+        key = None
+        if batchable(p) and counts[run] > 1:
+            try:
+                machine = case_machine(p["base"], p["overrides"])
+                tbm = api.build(machine)
+                solver = machine.solver
+                key = json.dumps([load_signature(tbm, p["seed"]), solver.duration if run[1] is None else run[1],
+                                  solver.dt if run[2] is None else run[2], solver.output_every],
+                                 sort_keys=True, default=str)
+            except Exception:  # reported by the case's own run
+                key = None
+        if key is None:
+            order.append([(p, None, None)])
+            continue
+        group = open_groups.get(key)
+        if group is None or len(group) == BATCH_CASES:
+            group = open_groups[key] = []
+            order.append(group)
+        group.append((p, machine, tbm))
+    return order
+
+
+def _run_batch(group: list[tuple[dict[str, Any], Any, Any]]) -> Iterator[dict[str, Any]]:
+    """Results of a group of :func:`_batches` evaluated together; should that fail, each case alone
+    (so a failure is recorded against its own case). ``elapsed_s`` is the group's time shared out."""
+    t0 = time.perf_counter()
+    p0 = group[0][0]
+    try:
+        values = evaluate_cases([machine for _, machine, _ in group], p0["metrics"], transient=p0["transient"],
+                                seed=p0["seed"], duration=p0["duration"], dt=p0["dt"],
+                                tbms=[tbm for _, _, tbm in group])
+    except Exception:
+        for p, _, _ in group:
+            yield run_case_task(p)
+        return
+    elapsed = (time.perf_counter() - t0) / len(group)
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    for (p, _, _), vals in zip(group, values, strict=True):
+        yield {"index": p["index"], "key": p["key"], "status": "done", "error": "", "worker": worker,
+               "values": {k: float(v) for k, v in vals.items()}, "elapsed_s": elapsed}
+
+
+def iter_batched(payloads: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+    """Run the case tasks in this process, batching those that share their loads (:func:`_batches`)."""
+    for group in _batches(payloads):
+        if len(group) == 1:
+            yield run_case_task(group[0][0])
+        else:
+            yield from _run_batch(group)
