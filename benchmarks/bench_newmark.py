@@ -252,7 +252,7 @@ def run() -> list[dict]:
     rows: list[dict] = [{"metric": "system", "value": float(s.M.shape[0]), "unit": "DOF",
                          "note": s.label}]
     rate, first, res = time_numba(s, 200_000)
-    stats = nm._newmark_chunk.stats
+    stats = nm.kernels.newmark_chunk.stats
     hits, misses = sum(stats.cache_hits.values()), sum(stats.cache_misses.values())
     rows.append({"metric": "numba core", "value": rate, "unit": "steps/s",
                  "note": f"best of 5 x 200k steps, dt {DT:g} s; {s.mesh.n_meshes} time-varying "

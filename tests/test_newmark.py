@@ -156,7 +156,7 @@ def test_time_varying_mesh_matches_brute_force(te, sparse):
     M, C, K, rng = random_system(n, seed=11, sparse=sparse)
     # both products with C: dense, and sliced-ELL sparse (n = 22 also pads the last slice)
     fill = np.count_nonzero(C - np.diag(np.diag(C))) / n**2
-    assert (fill < newmark._DENSE_C_FRACTION) == sparse
+    assert (fill < newmark.problem.DENSE_C_FRACTION) == sparse
     mesh = random_mesh(n, m, rng, te=te)
     K = K + mesh.vectors.T @ np.diag(mesh.k_mean) @ mesh.vectors
     t = np.arange(n_steps + 1) * dt

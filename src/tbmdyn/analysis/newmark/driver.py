@@ -1,0 +1,261 @@
+"""The integration drivers: :func:`integrate` (one system) and :func:`integrate_batch` (several
+systems through one force), chunk by chunk through the kernel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from tbmdyn.analysis.newmark.kernels import newmark_chunk
+from tbmdyn.analysis.newmark.packing import (
+    PackedSystems,
+    SystemModel,
+    check_float,
+    check_force_rows,
+    check_int,
+    first_bad_dof,
+)
+from tbmdyn.analysis.newmark.problem import (
+    BatchSystem,
+    ForceCallable,
+    MeshVariation,
+    NewmarkResult,
+    NonFiniteResponse,
+)
+
+
+def _settings(dt: object, n_steps: object, output_every: object, chunk_steps: object, beta: object,
+              gamma: object, t0: object) -> dict[str, object]:
+    dt = check_float(dt, "dt")
+    if dt <= 0.0:
+        raise ValueError(f"dt: must be > 0, got {dt}")
+    n_steps = check_int(n_steps, "n_steps", 0)
+    output_every = check_int(output_every, "output_every", 1)
+    chunk_steps = check_int(chunk_steps, "chunk_steps", 1)
+    beta = check_float(beta, "beta")
+    gamma = check_float(gamma, "gamma")
+    if not 0.0 < beta <= 0.5:
+        raise ValueError(f"beta: must lie in (0, 0.5], got {beta}")
+    if not 0.5 <= gamma <= 1.0:
+        raise ValueError(f"gamma: must lie in [0.5, 1], got {gamma}")
+    return {"dt": dt, "n_steps": n_steps, "output_every": output_every, "chunk_steps": chunk_steps,
+            "beta": beta, "gamma": gamma, "t0": check_float(t0, "t0")}
+
+
+def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable, *, dt: float, n_steps: int,
+               beta: float, gamma: float, t0: float, output_every: int, chunk_steps: int,
+               store_acceleration: bool, on_chunk: Callable[[int, int], None] | None, batch: bool,
+               steps_outer: bool = True) -> list[NewmarkResult]:
+    """Integrate ``models`` (same n) through one force; the single-system kernel when there is one.
+
+    ``batch``: the force may also give one set of rows per system (leading axis B), and errors
+    name the system.
+    """
+    B = len(models)
+    n = models[0].n
+    if callable(force):
+        force_fn: ForceCallable = force
+    else:
+        force_arr = np.ascontiguousarray(force, dtype=np.float64)
+        shapes = [(n_steps + 1, n), (B, n_steps + 1, n)] if batch else [(n_steps + 1, n)]
+        if force_arr.shape not in shapes:
+            raise ValueError(f"force: expected shape (n_steps + 1, n) = {shapes[0]}"
+                             + (f" or (B, n_steps + 1, n) = {shapes[1]}" if batch else "")
+                             + f", got {force_arr.shape}")
+
+        def force_fn(i_start: int, i_stop: int) -> np.ndarray:
+            return force_arr[..., i_start:i_stop, :]
+
+    def force_rows(i_start: int, i_stop: int) -> np.ndarray:
+        rows = check_force_rows(force_fn(i_start, i_stop), i_start, n, t0, dt, B if batch else 0)
+        if rows.shape[1] != i_stop - i_start:
+            raise ValueError(f"force({i_start}, {i_stop}): expected {i_stop - i_start} rows, got "
+                             f"{rows.shape[1]}")
+        return rows
+
+    co = _coefficients(beta, gamma, dt)
+    for m in models:
+        m.start(co[0], co[1])
+    n_out = n_steps // output_every + 1
+    X = np.stack([m.x for m in models])
+    V = np.stack([m.v for m in models])
+    A = np.empty((B, n))
+    out_x = np.empty((B, n_out, n))
+    out_v = np.empty((B, n_out, n))
+    out_a = np.empty((B, n_out if store_acceleration else 0, n))
+    wk = np.empty((4, n))
+    packed = PackedSystems(models)
+
+    def fail(b: int, step: int, stages: list[list[np.ndarray]]) -> NonFiniteResponse:
+        """The exception for a non-finite state of system ``b`` at ``step`` (its state: ``step - 1``)."""
+        dof = first_bad_dof(stages)
+        t_bad = t0 + step * dt
+        rows = (step - 1) // output_every + 1
+        partial = NewmarkResult(
+            time=t0 + np.arange(rows) * output_every * dt, displacement=out_x[b, :rows],
+            velocity=out_v[b, :rows], acceleration=out_a[b, :rows] if store_acceleration else None,
+            x_final=X[b].copy(), v_final=V[b].copy(), a_final=A[b].copy(), t_final=t0 + (step - 1) * dt,
+            steps=max(step - 1, 0), factorizations=models[b].cache.count,
+            step_indices=np.arange(rows) * output_every)
+        where = f"system {b}: " if batch else ""
+        return NonFiniteResponse(
+            f"{where}the response became non-finite at DOF {dof} at t = {t_bad:.9g} s (step {step}); "
+            "the system or the time step is unstable, or the loads are too large",
+            dof_index=dof, time=t_bad, step=step, partial=partial, system=b if batch else None)
+
+    # step 0: initial acceleration from the equation of motion
+    i_start, i_stop = 0, min(chunk_steps, n_steps + 1)
+    F = force_rows(i_start, i_stop)
+    terms = [m.chunk_terms(t0, dt, i_start, i_stop) for m in models]
+    for b, m in enumerate(models):
+        A[b] = m.initial_acceleration(F[b if F.shape[0] > 1 else 0, 0], int(terms[b][0][0]), terms[b][1], t0)
+    out_x[:, 0] = X
+    out_v[:, 0] = V
+    if store_acceleration:
+        out_a[:, 0] = A
+    for b in range(B):
+        if not np.all(np.isfinite(A[b])):
+            raise fail(b, 0, [[A[b]]])
+
+    while True:
+        k_first = 1 if i_start == 0 else 0
+        slots, te = packed.terms(terms)
+        kinv_t, fstate = packed.states()
+        failed = np.full(B, -1, np.int64)
+        p = packed
+        newmark_chunk(X, V, A, F, k_first, i_start, slots, kinv_t, fstate, te, p.use_te, p.gvec, p.n_mesh,
+                       p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense, p.c_rows,
+                       p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v, out_a,
+                       store_acceleration, wk, failed, steps_outer)
+        if np.any(failed >= 0):  # the earliest failure (lowest system index on a tie)
+            b = int(np.argmin(np.where(failed >= 0, failed, np.iinfo(np.int64).max)))
+            k = int(failed[b])
+            slots_b, te_b = terms[b]
+            raise fail(b, i_start + k, models[b].replay(
+                X[b], V[b], A[b], F[b if F.shape[0] > 1 else 0, k], int(slots_b[k]),
+                te_b[k] if models[b].use_te else te_b, co, dt, gamma))
+        if on_chunk is not None and i_stop > 1:
+            on_chunk(i_stop - 1, n_steps)
+        if i_stop > n_steps:
+            break
+        i_start, i_stop = i_stop, min(i_stop + chunk_steps, n_steps + 1)
+        F = force_rows(i_start, i_stop)
+        terms = [m.chunk_terms(t0, dt, i_start, i_stop) for m in models]
+
+    idx = np.arange(n_out, dtype=np.int64) * output_every
+    return [NewmarkResult(
+        time=t0 + idx * dt, displacement=out_x[b], velocity=out_v[b],
+        acceleration=out_a[b] if store_acceleration else None, x_final=X[b].copy(), v_final=V[b].copy(),
+        a_final=A[b].copy(), t_final=t0 + n_steps * dt, steps=n_steps, factorizations=models[b].cache.count,
+        step_indices=idx) for b in range(B)]
+
+
+def _coefficients(beta: float, gamma: float, dt: float) -> tuple[float, ...]:
+    """Newmark's a0 .. a5 (module docstring)."""
+    return (1.0 / (beta * dt * dt), gamma / (beta * dt), 1.0 / (beta * dt), 1.0 / (2.0 * beta) - 1.0,
+            gamma / beta - 1.0, dt * (gamma / (2.0 * beta) - 1.0))
+
+
+def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
+              force: np.ndarray | ForceCallable, dt: float, n_steps: int, *,
+              mesh: MeshVariation | None = None, beta: float = 0.25, gamma: float = 0.5,
+              x0: np.ndarray | None = None, v0: np.ndarray | None = None,
+              a0: np.ndarray | None = None, t0: float = 0.0, output_every: int = 1,
+              chunk_steps: int = 65536, store_acceleration: bool = False,
+              on_chunk: Callable[[int, int], None] | None = None) -> NewmarkResult:
+    """Integrate ``M y'' + C y' + K(t) y = f(t) (+ mesh forcing)`` with Newmark-beta.
+
+    Args:
+        M, C, K_base: ``(n, n)`` symmetric mass (kg, kg*m^2), damping and stiffness matrices
+            (dense arrays or scipy.sparse). M must be positive definite. ``K_base`` contains the
+            mean mesh stiffness; ``mesh`` adds the variation about it.
+        force: the external force (N, N*m): an ``(n_steps + 1, n)`` array whose row ``i`` is the
+            force at ``t0 + i dt``, or a callable ``force(i_start, i_stop)`` returning the rows of
+            steps ``i_start .. i_stop - 1`` (called in chunks of ``chunk_steps`` rows, in order).
+        dt: time step (s), > 0. Step ``i`` is at ``t0 + i dt``.
+        n_steps: number of steps (>= 0).
+        mesh: time-varying mesh stiffness (and its parametric/TE forcing), or None for constant K.
+        beta, gamma: Newmark parameters, ``0 < beta <= 1/2``, ``1/2 <= gamma <= 1``. The default
+            average acceleration (1/4, 1/2) is unconditionally stable and non-dissipative;
+            ``2 beta < gamma`` is only conditionally stable.
+        x0, v0: initial displacement and velocity (default zero), about the static equilibrium.
+        a0: initial acceleration; by default from the equation of motion at ``t0``,
+            ``M^-1 (f(t0) + f_mesh(t0) - C v0 - K(t0) x0)``. Pass the previous ``a_final``
+            (see :meth:`NewmarkResult.continuation`) to continue a run exactly.
+        t0: initial time (s).
+        output_every: keep step 0 and every ``output_every``-th step in the output arrays.
+        chunk_steps: steps per kernel call (force rows requested at a time); does not change
+            the result.
+        store_acceleration: also keep the acceleration of the output steps.
+        on_chunk: progress callback ``on_chunk(done_steps, n_steps)`` after each chunk.
+
+    Returns:
+        :class:`NewmarkResult`.
+
+    Raises:
+        ValueError: bad inputs (shapes, symmetry, dt, beta/gamma, non-finite force, singular K_hat).
+        NonFiniteResponse: the state became NaN/inf; carries ``dof_index`` and ``time``.
+    """
+    model = SystemModel(M, C, K_base, mesh, x0, v0, a0)
+    settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
+    return _integrate([model], force, **settings, store_acceleration=store_acceleration, on_chunk=on_chunk,
+                      batch=False)[0]
+
+
+def integrate_batch(systems: Sequence[BatchSystem | tuple | Mapping[str, object]],
+                    force: np.ndarray | ForceCallable, dt: float, n_steps: int, *, beta: float = 0.25,
+                    gamma: float = 0.5, t0: float = 0.0, output_every: int = 1, chunk_steps: int = 65536,
+                    store_acceleration: bool = False, on_chunk: Callable[[int, int], None] | None = None,
+                    loop: str = "systems") -> list[NewmarkResult]:
+    """Integrate several systems through the same force in one kernel: :func:`integrate` for each.
+
+    The result of system ``b`` is bitwise that of ``integrate(M_b, C_b, K_base_b, force, ...,
+    mesh=mesh_b, x0=x0_b, v0=v0_b, a0=a0_b)``: every system does the same floating-point operations.
+    The shared time grid (``dt``, ``n_steps``, ``t0``), Newmark parameters and output settings are
+    those of :func:`integrate`.
+
+    Args:
+        systems: B systems with the same number of DOFs ``n``, each a :class:`BatchSystem` or a
+            tuple ``(M, C, K_base[, mesh, x0, v0, a0])`` (or a mapping with those keys). Each keeps its
+            own contact-state schedule and cache, so the meshes may differ in count, frequency,
+            duty, phase and TE (or be None).
+        force: as in :func:`integrate`, read once per chunk for all systems: ``(rows, n)`` rows
+            are shared by every system; the callable (or the array, then ``(B, n_steps + 1, n)``)
+            may instead give ``(B, rows, n)``, one set of rows per system.
+        loop: ``"systems"`` (default) runs each system through the whole chunk in turn (its
+            cached inverses stay in cache from step to step); ``"steps"`` runs the systems one
+            after the other inside each step (a shared force row is read once per step). The
+            result is the same; on the default machine (64 DOFs, B = 4, 8) the two are within a
+            few per cent, ``"systems"`` ahead (``benchmarks/bench_batch.py``).
+
+    Returns:
+        One :class:`NewmarkResult` per system, in order.
+
+    Raises:
+        ValueError: bad inputs (messages of :func:`integrate`, prefixed ``systems[b]:`` for a
+            system's own), or systems of different sizes.
+        NonFiniteResponse: the earliest non-finite state (lowest system index on a tie); its
+            ``system`` attribute is the index, ``partial`` that system's output before it.
+    """
+    if isinstance(systems, BatchSystem | Mapping) or not len(systems):
+        raise ValueError("systems: expected a non-empty sequence of (M, C, K_base[, mesh, x0, v0, a0])")
+    if loop not in ("steps", "systems"):
+        raise ValueError(f"loop: must be 'steps' or 'systems', got {loop!r}")
+    models = []
+    for b, item in enumerate(systems):
+        try:
+            spec = BatchSystem(**item) if isinstance(item, Mapping) else BatchSystem(*item)
+        except TypeError as exc:
+            raise ValueError(f"systems[{b}]: expected (M, C, K_base[, mesh, x0, v0, a0]) ({exc})") from None
+        try:
+            models.append(SystemModel(*spec))
+        except ValueError as exc:
+            raise ValueError(f"systems[{b}]: {exc}") from None
+        if models[b].n != models[0].n:
+            raise ValueError(f"systems[{b}]: has {models[b].n} DOFs, systems[0] has {models[0].n}; the "
+                             "systems of a batch share one force, so they need the same size")
+    settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
+    return _integrate(models, force, **settings, store_acceleration=store_acceleration, on_chunk=on_chunk,
+                      batch=True, steps_outer=loop == "steps")
