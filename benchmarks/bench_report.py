@@ -33,7 +33,7 @@ def _size_mb(path: Path) -> float:
 
 
 def run() -> list[dict]:
-    from tbmdyn.output.report import write_report
+    from tbmdyn.report import write_report
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

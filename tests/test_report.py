@@ -16,9 +16,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import tbmdyn.report as rpt
 from tbmdyn import api
-from tbmdyn.output import plots
-from tbmdyn.output import report as rpt
+from tbmdyn.analysis.figures.common import decimate
+from tbmdyn.analysis.modal import ModalResult
+from tbmdyn.errors import InputError
+from tbmdyn.model import schematic
+from tbmdyn.model.labels import LOAD_NAMES, LOAD_TITLES, bodies_of, direction_of, display_unit, dofs_of
+from tbmdyn.report.build import run_simulation
+from tbmdyn.report.html import Page
+from tbmdyn.report.sections.response import time_section
+from tbmdyn.report.sections.studies import studies_section
+from tbmdyn.report.staging import staging_dir, swap_into_place
+from tbmdyn.studies import StudyResult
 from tbmdyn.style import save_figure
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -204,6 +214,11 @@ def test_unwritable_output_exits_2(tmp_path: Path) -> None:
     assert proc.returncode == 2
     one_error_line(proc)
     assert blocker.read_text(encoding="utf-8") == "not a directory"
+    # the library names its parameter; the command line names the flag
+    for out in (blocker / "sub" / "out", blocker):
+        with pytest.raises(InputError) as err:
+            rpt.write_report(None, out)
+        assert err.value.key == "out_dir"
 
 
 def test_bad_options_exit_2(tmp_path: Path) -> None:
@@ -212,13 +227,18 @@ def test_bad_options_exit_2(tmp_path: Path) -> None:
     proc = tbmdyn("report", "-o", str(tmp_path / "out"), "--duration", "-1")
     assert proc.returncode == 2 and "--duration" in one_error_line(proc)
     assert not (tmp_path / "out").exists()
+    for kwargs, key in (({"export": ["xlsx"]}, "export"), ({"duration": -1.0}, "duration")):
+        with pytest.raises(InputError) as err:
+            rpt.write_report(None, tmp_path / "out", **kwargs)
+        assert err.value.key == key
+    assert not (tmp_path / "out").exists()
 
 
 def test_foreign_folder_is_never_replaced(tmp_path: Path) -> None:
     folder = tmp_path / "documents"
     folder.mkdir()
     (folder / "thesis.tex").write_text("precious", encoding="utf-8")
-    with pytest.raises(rpt.InputError, match="holds no tbmdyn report"):
+    with pytest.raises(InputError, match="holds no tbmdyn report"):
         rpt.write_report(None, folder)
     assert os.listdir(folder) == ["thesis.tex"]
 
@@ -244,7 +264,7 @@ def test_interrupted_run_leaves_the_old_report_intact(tmp_path: Path, monkeypatc
         written.extend(f.name for s in staging for f in s.rglob("*") if f.is_file())
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(plots, "plot_energy_heatmap", interrupted)
+    monkeypatch.setattr(ModalResult, "plot", interrupted)
     with pytest.raises(KeyboardInterrupt):
         rpt.write_report(None, out, duration=0.5)
     assert "schematic.svg" in written and "index.html" not in written
@@ -258,7 +278,7 @@ def test_failed_first_run_leaves_nothing(tmp_path: Path, monkeypatch) -> None:
     def boom(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(plots, "plot_schematic", boom)
+    monkeypatch.setattr(schematic, "plot_schematic", boom)
     with pytest.raises(RuntimeError, match="disk on fire"):
         rpt.write_report(None, tmp_path / "report")
     assert list(tmp_path.iterdir()) == []
@@ -267,9 +287,9 @@ def test_failed_first_run_leaves_nothing(tmp_path: Path, monkeypatch) -> None:
 def test_swap_replaces_an_earlier_report(tmp_path: Path) -> None:
     out = tmp_path / "report"
     _old_report(out)
-    staging = rpt._staging_dir(out)
+    staging = staging_dir(out)
     (staging / "index.html").write_text("new", encoding="utf-8")
-    rpt._swap_into_place(staging, out)
+    swap_into_place(staging, out)
     assert os.listdir(out) == ["index.html"]
     assert (out / "index.html").read_text(encoding="utf-8") == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
@@ -283,12 +303,15 @@ def modal_report():
 
 
 def test_time_response_unavailable_is_stated(tmp_path: Path, monkeypatch, modal_report) -> None:
-    monkeypatch.delattr(api, "simulate", raising=False)
+    def broken(machine, **kwargs):
+        raise MemoryError("no room for the output")
+
+    monkeypatch.setattr(api, "simulate", broken)
     warnings: list[str] = []
-    td, reason = rpt._run_simulation(modal_report.tbm.machine, 1.0, warnings)
-    assert td is None and reason.startswith("time response unavailable: ")
-    page = rpt._Page(tmp_path)
-    text = rpt._time_section(page, td, reason, modal_report, 1.0)
+    sim, reason = run_simulation(modal_report.tbm.machine, 1.0, warnings)
+    assert sim is None and reason.startswith("time response unavailable: ")
+    page = Page(tmp_path)
+    text = time_section(page, sim, reason, modal_report, 1.0)
     assert "time response unavailable" in text
     frame = rpt.paper_comparison(modal_report, None, reason)
     disp = frame[frame["quantity"].str.contains("displacement|axial|pinion (?:trans|long)")]
@@ -301,8 +324,8 @@ def test_failing_simulation_becomes_a_warning(monkeypatch, modal_report) -> None
 
     monkeypatch.setattr(api, "simulate", broken)
     warnings: list[str] = []
-    td, reason = rpt._run_simulation(modal_report.tbm.machine, 1.0, warnings)
-    assert td is None and "solver exploded" in reason and warnings == [reason]
+    sim, reason = run_simulation(modal_report.tbm.machine, 1.0, warnings)
+    assert sim is None and "solver exploded" in reason and warnings == [reason]
 
 
 def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
@@ -310,28 +333,29 @@ def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
     import tbmdyn.studies as studies
     calls = []
 
-    class Result:
-        def __init__(self) -> None:
-            self.title = "fake study"
-            self.figure_ref = "Fig. 0"
-            self.settings = {"description": "two cases"}
-            self.findings = pd.DataFrame([{"quantity": "q", "ours": "1", "paper": "2",
-                                           "note": ""}])
-
     def fake(name, machine, out_dir):
         calls.append(name)
-        fig = plots.plot_campbell(modal_report.campbell, modal_report.modes)
-        save_figure(fig, out_dir, name)
+        save_figure(modal_report.campbell.plot(), out_dir, name)
         (Path(out_dir) / f"{name}.csv").write_text("a,b\n1,2\n", encoding="utf-8")
-        return Result()
+        return fake_study(name)
 
     monkeypatch.setattr(studies, "run_study", fake)
-    page = rpt._Page(tmp_path)
-    text, status = rpt._studies_section(page, modal_report.tbm.machine, [])
+    page = Page(tmp_path)
+    text, status = studies_section(page, modal_report.tbm.machine, [])
     assert calls == list(studies.STUDIES) and status == "ok"
     for name in studies.STUDIES:
         assert f'src="studies/{name}/{name}.svg"' in text
         assert f'id="study-{name}-findings"' in text
+    assert text.count("<b>fake study</b> (paper Fig. 0)") == len(studies.STUDIES)
+    assert text.count("<p>two cases</p>") == len(studies.STUDIES)
+
+
+def fake_study(name: str) -> StudyResult:
+    """A study result as :func:`tbmdyn.studies.run_study` returns it, with one finding."""
+    findings = pd.DataFrame([{"quantity": "q", "ours": "1", "paper": "2", "note": ""}])
+    return StudyResult(name=name, title="fake study", figure_ref="Fig. 0", data=pd.DataFrame({"a": [1.0]}),
+                       summary=pd.DataFrame({"a": [1.0]}), findings=findings,
+                       settings={"description": "two cases"})
 
 
 # --- plot functions -----------------------------------------------------------------------
@@ -339,22 +363,101 @@ def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
 def test_plot_functions_return_figures(modal_report) -> None:
     from matplotlib.figure import Figure
 
-    for fig in (plots.plot_schematic(modal_report.tbm),
-                plots.plot_energy_heatmap(modal_report.modes),
-                plots.plot_mode_shapes(modal_report.modes, 3),
-                plots.plot_campbell(modal_report.campbell, modal_report.modes)):
+    for fig in (schematic.plot_schematic(modal_report.tbm),
+                modal_report.modes.plot("energy"),
+                modal_report.modes.plot("shapes", n=3),
+                modal_report.campbell.plot()):
         assert isinstance(fig, Figure)
-    shapes = plots.plot_mode_shapes(modal_report.modes, 3)
+    shapes = modal_report.modes.plot("shapes", n=3)
     assert shapes.axes[-1].get_xlabel() == "degree of freedom"
-    camp = plots.plot_campbell(modal_report.campbell, modal_report.modes).axes[0]
+    camp = modal_report.campbell.plot().axes[0]
     assert camp.get_xlabel() == "cutterhead speed (rpm)" and "Hz" in camp.get_ylabel()
+
+
+def test_modal_plot_energy_and_shapes(modal_report) -> None:
+    modes = modal_report.modes
+    heat = modes.plot("energy")
+    ax, cbar = heat.axes  # the heat map and its colour bar
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("mode number", "body")
+    assert [t.get_text() for t in ax.get_yticklabels()] == list(modes.bodies)
+    assert ax.images[0].get_array().shape == (len(modes.bodies), modes.n_modes)
+    assert "(−)" in cbar.get_ylabel()
+    assert modes.plot("energy", n=10).axes[0].images[0].get_array().shape == (len(modes.bodies), 10)
+
+    shapes = modes.plot("shapes", n=4)
+    assert len(shapes.axes) == 4
+    elastic = [k for k in range(modes.n_modes) if not modes.rigid[k]][:4]
+    assert [a.get_title(loc="left") for a in shapes.axes] == [
+        f"mode {k + 1}: {modes.frequencies_hz[k]:.2f} Hz, {modes.classes[k]}" for k in elastic]
+    assert [t.get_text() for t in shapes.axes[-1].get_xticklabels()] == list(modes.dofs)
+    assert len(modes.plot("shapes").axes) == 6
+    with pytest.raises(ValueError, match="kind"):
+        modes.plot("heat")
+
+
+def test_campbell_plot_has_a_line_per_order(modal_report) -> None:
+    camp = modal_report.campbell
+    ax = camp.plot().axes[0]
+    labels = [line.get_label() for line in ax.lines]
+    assert [lb for lb in labels if lb in {o.name for o in camp.orders}] == [o.name for o in camp.orders]
+    assert len(camp.orders) == 4
+    assert any(lb.startswith("crossing") for lb in labels) == bool(camp.crossings)
+    assert any(lb == f"operating speed {camp.operating_speed_rpm:g} rpm" for lb in labels)
+    assert ax.get_xlim() == pytest.approx(camp.speed_range_rpm)
+    # f_max cuts the elastic natural frequencies drawn and says how many are hidden
+    low = camp.plot(f_max=40.0).axes[0]
+    hidden = int(np.sum(~camp.rigid & (camp.frequencies_hz > 40.0)))
+    assert f"({hidden} modes above 40 Hz not shown)" in low.get_title()
+    assert low.get_ylim()[1] == pytest.approx(40.0)
+
+
+@pytest.fixture(scope="module")
+def short_sim(modal_report):
+    return api.simulate(modal_report.tbm.machine, duration=0.5)
+
+
+def test_response_plot_time_loads_spectra(short_sim) -> None:
+    sim = short_sim
+    fig = sim.plot("time", dofs=["center.z", "center.rz", "pinion1.h"])
+    shown = [a for a in fig.axes if a.get_visible()]
+    assert [a.get_title(loc="left") for a in shown] == ["center.z (mm)", "center.rz (mrad)", "pinion1.h (mm)"]
+    assert all(a.get_xlabel() == "time (s)" for a in shown)
+    z = shown[0].lines[0].get_ydata()
+    assert np.max(np.abs(z)) == pytest.approx(np.max(np.abs(sim.select("center.z").to_numpy())) * 1e3)
+    assert sum(a.get_visible() for a in sim.plot("time").axes) == len(sim.dofs)
+
+    loads = [a for a in sim.plot("loads").axes if a.get_visible()]
+    assert len(loads) == len(LOAD_NAMES) == 6
+    assert [a.get_ylabel() for a in loads] == ["kN", "kN·m", "kN·m", "kN·m", "kN", "kN"]
+    assert [a.get_title(loc="left").split("  (")[0] for a in loads] == [LOAD_TITLES[n] for n in LOAD_NAMES]
+
+    spectra = sim.plot("spectra", mesh_frequency_hz=18.15, f_max=60.0)
+    panels = [a for a in spectra.axes if a.get_visible()]
+    assert [a.get_title(loc="left") for a in panels] == bodies_of(sim.dofs)
+    assert "Hz" in panels[0].get_ylabel() and panels[-1].get_xlabel() == "frequency (Hz)"
+    for ax, body in zip(panels, bodies_of(sim.dofs), strict=True):  # the legend carries the units
+        assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+            f"{direction_of(d)} ({display_unit(d)[1]})" for d in dofs_of(body, sim.dofs)]
+    center = panels[bodies_of(sim.dofs).index("center")]
+    assert "rz (mrad)" in [t.get_text() for t in center.get_legend().get_texts()]
+    assert all(line.get_xdata().max() <= 60.0 for line in panels[0].lines if line.get_label()[0] != "_")
+    with pytest.raises(ValueError, match="kind"):
+        sim.plot("psd")
+
+
+def test_spectra_frame_is_the_spectrum_of_every_dof(short_sim) -> None:
+    frame = short_sim.spectra_frame()
+    assert list(frame.columns) == list(short_sim.dofs) and frame.index.name == "frequency_hz"
+    one = short_sim.spectrum("ring.z")
+    np.testing.assert_array_equal(frame["ring.z"].to_numpy(), one.to_numpy())
+    np.testing.assert_array_equal(frame.index.to_numpy(), one.index.to_numpy())
 
 
 def test_decimate_keeps_the_peaks() -> None:
     t = np.linspace(0, 1, 100_001)
     y = np.sin(2 * np.pi * 50 * t)
     y[12_345] = 7.0
-    tt, yy = plots.decimate(t, y, 1000)
+    tt, yy = decimate(t, y, 1000)
     assert len(tt) <= 1000 and yy.max() == 7.0 and yy.min() == pytest.approx(-1.0, abs=1e-3)
     assert np.all(np.diff(tt) >= 0)
 
@@ -370,15 +473,14 @@ def test_copying_the_folder_keeps_it_working(report_dir: Path, tmp_path: Path) -
 def test_a_study_that_does_not_apply_leaves_the_others(tmp_path: Path, monkeypatch, modal_report) -> None:
     # e.g. the mass-ratio study on a machine without four splits: it used to abort the whole report
     import tbmdyn.studies as studies
-    from tbmdyn.errors import InputError
 
     def fake(name, machine, out_dir):
         if name == "mass-ratio":
             raise InputError("needs the four-split cutterhead", source="study", key="cutterhead.split_count")
-        return pd.DataFrame({"a": [1.0]})
+        return fake_study(name)
 
     monkeypatch.setattr(studies, "run_study", fake)
     warnings: list[str] = []
-    text, status = rpt._studies_section(rpt._Page(tmp_path), modal_report.tbm.machine, warnings)
+    text, status = studies_section(Page(tmp_path), modal_report.tbm.machine, warnings)
     assert status == "partial" and len(warnings) == 1 and "four-split" in warnings[0]
     assert "four-split" in text and text.count('class="scroll"') == len(studies.STUDIES) - 1

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -17,6 +18,9 @@ import scipy.linalg as sla
 
 from tbmdyn.model.labels import GROUP_NAMES, MOTION_CLASSES, bodies_of, body_group, body_of, motion_class
 from tbmdyn.model.system import Matrices
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 RIGID_TOLERANCE = 1e-9
 """A mode is rigid when ``w^2 <= RIGID_TOLERANCE * max(w^2)``: ~0.2 Hz for the TBM, whose lowest
@@ -107,6 +111,42 @@ class ModalResult:
         }
         frame = pd.DataFrame(rows, index=pd.RangeIndex(1, self.n_modes + 1, name="mode"))
         return frame if n is None else frame.head(n)
+
+    def plot(self, kind: str = "energy", *, n: int | None = None) -> Figure:
+        """Draw the modes as a :class:`matplotlib.figure.Figure` (no pyplot, no GUI needed).
+
+        Parameters
+        ----------
+        kind : {"energy", "shapes"}
+            ``"energy"``: the kinetic-energy fraction of every body in every mode as a heat map
+            (the paper's Fig. 10); ``"shapes"``: the lowest elastic modes as bar charts of each
+            DOF's signed share of the mode's kinetic energy, coloured by motion class.
+        n : int, optional
+            ``"energy"``: show the lowest ``n`` modes (default all); ``"shapes"``: the lowest
+            ``n`` elastic modes (default 6).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            ``"energy"``: one heat-map axes (x: mode number, y: body) and its colour bar;
+            ``"shapes"``: one axes per mode, the x axis labelled with the DOFs.
+
+        Examples
+        --------
+        >>> from tbmdyn import api
+        >>> modes = api.modal(api.load_machine(None)).modes
+        >>> fig = modes.plot("shapes", n=3)
+        >>> len(fig.axes)
+        3
+        >>> fig.savefig("modes.png")  # doctest: +SKIP
+        """
+        from tbmdyn.analysis.figures import modal as figures
+
+        if kind == "energy":
+            return figures.plot_energy_heatmap(self, n)
+        if kind == "shapes":
+            return figures.plot_mode_shapes(self, 6 if n is None else n)
+        raise ValueError(f"kind must be 'energy' or 'shapes', got {kind!r}")
 
     def to_xarray(self):
         """An :class:`xarray.Dataset` with frequencies, shapes and energy fractions."""

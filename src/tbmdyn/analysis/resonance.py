@@ -9,11 +9,15 @@ its 2nd harmonic (2 Z_g x). A speed is to be avoided when an order lies within t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from tbmdyn.machine.schema import Machine
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 @dataclass(frozen=True)
@@ -72,6 +76,8 @@ class CampbellResult:
     margin: float
     orders: tuple[Order, ...]
     frequencies_hz: np.ndarray
+    rigid: np.ndarray
+    """Rigid-body flags of the modes (no crossings, not drawn)."""
     crossings: tuple[Crossing, ...]
     operating_speed_rpm: float
     all_crossings: tuple[Crossing, ...] = ()
@@ -94,6 +100,36 @@ class CampbellResult:
               "frequency_hz": c.frequency_hz, "band_low_rpm": c.band_rpm[0],
               "band_high_rpm": c.band_rpm[1]} for c in self.crossings],
             columns=["speed_rpm", "order", "mode", "frequency_hz", "band_low_rpm", "band_high_rpm"])
+
+    def plot(self, *, f_max: float | None = None) -> Figure:
+        """Draw the Campbell diagram as a :class:`matplotlib.figure.Figure` (no pyplot needed).
+
+        One line per excitation order over the speed range, a horizontal line per elastic
+        natural frequency, circles at the crossings, the speeds within ``margin`` of a crossing
+        shaded and the operating speed dashed.
+
+        Parameters
+        ----------
+        f_max : float, optional
+            Top of the (logarithmic) frequency axis in Hz; higher modes are left out and counted
+            in the title. Default: 1.25 times the highest order line.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One axes: x the cutterhead speed (rpm), y the frequency (Hz).
+
+        Examples
+        --------
+        >>> from tbmdyn import api
+        >>> camp = api.modal(api.load_machine(None)).campbell
+        >>> ax = camp.plot(f_max=200.0).axes[0]
+        >>> ax.get_xlabel()
+        'cutterhead speed (rpm)'
+        """
+        from tbmdyn.analysis.figures.campbell import plot_campbell
+
+        return plot_campbell(self, f_max)
 
     def order_lines(self, n_points: int = 200) -> pd.DataFrame:
         """Excitation frequency (Hz) of each order over the speed range, for plotting."""
@@ -118,5 +154,5 @@ def campbell(machine: Machine, frequencies_hz: np.ndarray, rigid: np.ndarray) ->
                                       (float(band[0]), float(band[1]))))
     crossings.sort(key=lambda c: c.speed_rpm)
     in_range = tuple(c for c in crossings if lo <= c.speed_rpm <= hi)
-    return CampbellResult((lo, hi), margin, tuple(orders), np.asarray(frequencies_hz), in_range,
-                          machine.operation.speed_rpm, tuple(crossings))
+    return CampbellResult((lo, hi), margin, tuple(orders), np.asarray(frequencies_hz),
+                          np.asarray(rigid, bool), in_range, machine.operation.speed_rpm, tuple(crossings))

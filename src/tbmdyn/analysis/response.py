@@ -19,7 +19,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -29,6 +29,9 @@ from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate,
 from tbmdyn.errors import InputError
 from tbmdyn.model.labels import LOAD_NAMES, bodies_of, display_unit, dofs_of, motor_dofs, parse_label, radial_dofs
 from tbmdyn.model.tbm import TBMModel
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 STEPS_PER_MESH_PERIOD = 20
 """The coarsest step accepted without ``force_dt``: 20 steps per mesh period resolve the
@@ -103,7 +106,8 @@ class ResponseResult:
         """Window skipped by default: 10 % of the record, at most 1 s."""
         return min(1.0, 0.1 * float(self.time[-1] - self.time[0]))
 
-    def _window(self, transient: float | None) -> slice:
+    def window(self, transient: float | None = None) -> slice:
+        """The output samples after ``transient`` seconds (default :meth:`default_transient`)."""
         skip = self.default_transient() if transient is None else transient
         start = int(np.searchsorted(self.time, self.time[0] + skip - 1e-12))
         if start >= len(self.time) - 1:
@@ -130,14 +134,14 @@ class ResponseResult:
 
     def summary(self, transient: float | None = None) -> pd.DataFrame:
         """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad)."""
-        x = self.displacement[self._window(transient)]
+        x = self.displacement[self.window(transient)]
         return _stats(x, list(self.dofs))
 
     def body_summary(self, transient: float | None = None) -> pd.DataFrame:
         """Per body and component, in mm (translations) or mrad (rotations), with the radial
         magnitude of each body that has radial DOFs (:func:`tbmdyn.model.labels.radial_dofs`:
         ``sqrt(x^2 + y^2)``, a pinion's ``sqrt(h^2 + v^2)``, a split's ``|mu|``)."""
-        x = self.displacement[self._window(transient)]
+        x = self.displacement[self.window(transient)]
         cols, labels = [x], list(self.dofs)
         for body, idx in _radial_columns(self.dofs).items():
             cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
@@ -156,11 +160,60 @@ class ResponseResult:
         """Welch power spectral density of a DOF's displacement (unit^2/Hz) over frequency (Hz)."""
         from scipy.signal import welch
 
-        x = self.displacement[self._window(transient), self.index(label)]
+        x = self.displacement[self.window(transient), self.index(label)]
         fs = 1.0 / self.sample_interval
         seg = nperseg or min(len(x), max(256, int(4 * fs)))
         f, p = welch(x - x.mean(), fs=fs, nperseg=seg)
         return pd.Series(p, index=pd.Index(f, name="frequency_hz"), name=label)
+
+    def spectra_frame(self, transient: float | None = None) -> pd.DataFrame:
+        """:meth:`spectrum` of every DOF: columns the DOF labels, index the frequency (Hz)."""
+        spectra = [self.spectrum(label, transient) for label in self.dofs]
+        return pd.DataFrame({s.name: s.to_numpy() for s in spectra}, index=spectra[0].index)
+
+    def plot(self, kind: str = "time", *, dofs: Sequence[str] | None = None,
+             mesh_frequency_hz: float | None = None, f_max: float = 120.0) -> Figure:
+        """Draw the response as a :class:`matplotlib.figure.Figure` (no pyplot, no GUI needed).
+
+        Parameters
+        ----------
+        kind : {"time", "loads", "spectra"}
+            ``"time"``: the displacement of every DOF over time, one panel per DOF (mm; rotations
+            in mrad); ``"loads"``: the six cutterhead loads over time (kN, kN·m); ``"spectra"``:
+            the Welch PSD of every DOF after the transient, one panel per body.
+        dofs : sequence of str, optional
+            ``"time"`` only: the DOF labels to draw (default all, in model order).
+        mesh_frequency_hz : float, optional
+            ``"spectra"`` only: mark the gear mesh frequency and its harmonics (dotted).
+        f_max : float
+            ``"spectra"`` only: the highest frequency shown, Hz.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One axes per DOF (``"time"``), per load (``"loads"``) or per body (``"spectra"``);
+            unused panels of the grid are hidden.
+
+        Examples
+        --------
+        >>> from tbmdyn import api
+        >>> sim = api.simulate(api.load_machine(None), duration=0.5)
+        >>> fig = sim.plot("time", dofs=["center.z", "center.rz"])
+        >>> [ax.get_title(loc="left") for ax in fig.axes if ax.get_visible()]
+        ['center.z (mm)', 'center.rz (mrad)']
+        >>> fig = sim.plot("loads")
+        >>> fig.axes[0].get_ylabel()
+        'kN'
+        """
+        from tbmdyn.analysis.figures import response as figures
+
+        if kind == "time":
+            return figures.plot_time_histories(self, dofs)
+        if kind == "loads":
+            return figures.plot_loads(self)
+        if kind == "spectra":
+            return figures.plot_spectra(self, mesh_frequency_hz, f_max)
+        raise ValueError(f"kind must be 'time', 'loads' or 'spectra', got {kind!r}")
 
     def to_xarray(self):
         import xarray as xr

@@ -42,6 +42,8 @@ MOTION_CLASSES = ("torsional", "lateral", "axial", "overturning")
 LOAD_NAMES = ("F_L", "T_L", "M_X", "M_Y", "F_X", "F_Y")
 """The cutterhead's resultant loads, in this order everywhere (docs/model.md §8)."""
 LOAD_UNITS = {"F_L": "N", "T_L": "N*m", "M_X": "N*m", "M_Y": "N*m", "F_X": "N", "F_Y": "N"}
+LOAD_DISPLAY_UNITS = {"F_L": "kN", "T_L": "kN·m", "M_X": "kN·m", "M_Y": "kN·m", "F_X": "kN", "F_Y": "kN"}
+"""Units of the loads in figures and printed tables (:func:`load_display_unit`)."""
 LOAD_TITLES = {"F_L": "thrust F_L", "T_L": "load torque T_L", "M_X": "overturning moment M_X",
                "M_Y": "overturning moment M_Y", "F_X": "radial force F_X", "F_Y": "radial force F_Y"}
 
@@ -118,6 +120,11 @@ def si_unit(label: str) -> str:
 def display_unit(label: str) -> tuple[float, str]:
     """Scale and unit for printed tables: mm for translations, mrad for rotations."""
     return 1e3, "mrad" if is_rotation(label) else "mm"
+
+
+def load_display_unit(name: str) -> tuple[float, str]:
+    """Scale and unit for figures of a cutterhead load: kN for forces, kN·m for moments."""
+    return 1e-3, LOAD_DISPLAY_UNITS[name]
 
 
 def motion_class(label: str) -> str:

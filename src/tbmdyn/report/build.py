@@ -1,0 +1,162 @@
+"""``write_report``: one machine in, one self-contained report folder out.
+
+``DIR/index.html`` opens from disk with no server and no network: figures are files beside it
+(``figures/*.svg`` shown, ``*.png`` linked), the data behind every figure and table are CSV files
+in ``data/``, the resolved machine is ``machine.toml``. The folder is written atomically
+(:mod:`tbmdyn.report.staging`).
+
+The report takes the results as the API returns them: :func:`tbmdyn.api.modal` (a
+:class:`~tbmdyn.api.ModalReport`), :func:`tbmdyn.api.simulate` (a
+:class:`~tbmdyn.analysis.response.ResponseResult`) and :func:`tbmdyn.studies.run_study`.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import shutil
+import sys
+import time as _time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tbmdyn import __version__, api
+from tbmdyn.analysis.response import ResponseResult
+from tbmdyn.errors import InputError
+from tbmdyn.machine.describe import commented_toml
+from tbmdyn.machine.schema import Machine
+from tbmdyn.report.export import EXPORT_FORMATS, export_mat
+from tbmdyn.report.html import Page, escape, render_page
+from tbmdyn.report.paper import paper_comparison, paper_section
+from tbmdyn.report.progress import NullStages, Stages
+from tbmdyn.report.sections.files import files_section
+from tbmdyn.report.sections.machine import machine_section
+from tbmdyn.report.sections.modal import modal_section
+from tbmdyn.report.sections.resonance import resonance_section
+from tbmdyn.report.sections.response import time_section
+from tbmdyn.report.sections.studies import studies_section
+from tbmdyn.report.staging import REPORT_MARKER, check_target, staging_dir, swap_into_place
+
+__all__ = ["ReportResult", "run_simulation", "write_report"]
+
+
+@dataclass
+class ReportResult:
+    """What :func:`write_report` wrote."""
+
+    directory: Path
+    index: Path
+    seconds: float
+    warnings: list[str] = field(default_factory=list)
+    sections: dict[str, str] = field(default_factory=dict)
+    """Section id -> ``"ok"`` or ``"unavailable: <reason>"``."""
+
+    @property
+    def size_bytes(self) -> int:
+        return sum(p.stat().st_size for p in self.directory.rglob("*") if p.is_file())
+
+
+def run_simulation(machine: Machine, duration: float, warnings: list[str]) -> tuple[ResponseResult | None, str]:
+    """:func:`tbmdyn.api.simulate` for ``duration`` s, and ``""``; when it fails (other than bad
+    input), ``None`` and the reason, which is also appended to ``warnings``."""
+    try:
+        return api.simulate(machine, duration=duration), ""
+    except InputError:
+        raise
+    except Exception as exc:  # the rest of the report is still useful; say why it is missing
+        reason = f"time response unavailable: simulate failed ({exc.__class__.__name__}: {exc})"
+        warnings.append(reason)
+        return None, reason
+
+
+def write_report(machine, out_dir: str | Path, *, studies: bool = False,
+                 export: Sequence[str] = (), duration: float | None = None,
+                 source: str | None = None, overrides: Sequence[str] = (),
+                 progress: Stages | None = None) -> ReportResult:
+    """Write the HTML report of ``machine`` (a :class:`~tbmdyn.machine.schema.Machine`, a TOML
+    path, or ``None`` for the built-in machine) into the folder ``out_dir``.
+
+    ``studies`` adds the four parameter studies, ``export=("mat",)`` writes ``tbmdyn.mat``,
+    ``duration`` (s) is the simulated time of the time response (default ``solver.duration``).
+    ``source`` names the machine in the page (default: the path, or the built-in machine) and
+    ``overrides`` are the ``PATH=VALUE`` settings applied to a machine loaded here (and shown).
+    ``progress`` is a stage reporter (:func:`terminal_progress`; default: none).
+
+    Bad input raises :class:`~tbmdyn.errors.InputError` whose ``key`` names the parameter:
+    ``out_dir`` (a file, a foreign folder, not writable), ``export``, ``duration``, or the machine
+    file's key. A failing time response or study becomes a warning and its section says why.
+    """
+    t_start = _time.perf_counter()
+    stage = progress or NullStages()
+    export = tuple(dict.fromkeys(e.lower() for e in export))
+    for fmt in export:
+        if fmt not in EXPORT_FORMATS:
+            raise InputError(f"unknown export format {fmt!r} (use: {', '.join(EXPORT_FORMATS)})",
+                             key="export")
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        raise InputError(f"must be a positive number of seconds, got {duration}", key="duration")
+    if not isinstance(machine, Machine):
+        source = source or (str(machine) if machine is not None else "<built-in machine>")
+        machine = api.load_machine(machine, overrides)
+    source = source or "<built-in machine>"
+    duration = float(duration if duration is not None else machine.solver.duration)
+    target = check_target(out_dir)
+    staging = staging_dir(target)
+    warnings: list[str] = []
+    status: dict[str, str] = {}
+    try:
+        page = Page(staging)
+        (staging / "machine.toml").write_text(commented_toml(machine), encoding="utf-8")
+        with stage("modal analysis"):
+            report = api.modal(machine)
+        with stage("machine schematic"):
+            machine_html = machine_section(page, report.tbm, source, overrides)
+            status["machine"] = "ok"
+        with stage("modal figures"):
+            modal_html = modal_section(page, report)
+            status["modal-analysis"] = "ok"
+        with stage("Campbell diagram"):
+            resonance_html = resonance_section(page, report)
+            status["resonance"] = "ok"
+        with stage(f"time response ({duration:g} s)"):
+            sim, reason = run_simulation(machine, duration, warnings)
+        with stage("time-response figures"):
+            time_html = time_section(page, sim, reason, report, duration)
+            status["time-response"] = "ok" if sim is not None else reason
+        sections = [("machine", machine_html), ("modal-analysis", modal_html),
+                    ("resonance", resonance_html), ("time-response", time_html)]
+        if studies:
+            with stage("parameter studies"):
+                studies_html, st = studies_section(page, machine, warnings)
+                status["parameter-studies"] = st
+            sections.append(("parameter-studies", studies_html))
+        with stage("against the paper"):
+            sections.append(("against-the-paper",
+                             paper_section(page, paper_comparison(report, sim, reason))))
+            status["against-the-paper"] = "ok"
+        if export:
+            with stage("exports"):
+                export_mat(staging, report, sim)
+        with stage("writing index.html"):
+            (staging / REPORT_MARKER).write_text(json.dumps(
+                {"tbmdyn": __version__, "machine": machine.name}) + "\n", encoding="utf-8")
+            sections.append(("files", files_section(staging)))
+            status["files"] = "ok"
+            now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+            meta = (f"tbmdyn {escape(__version__)} · {escape(now)} · machine from <code>{escape(source)}"
+                    f"</code> · {len(report.tbm.dofs)} DOFs · Python {escape(sys.version.split()[0])}")
+            text = render_page(f"TBM host-system vibration report: {machine.name}", meta, warnings,
+                         sections)
+            tmp_index = staging / ".index.html.part"
+            tmp_index.write_text(text, encoding="utf-8")
+            os.replace(tmp_index, staging / "index.html")
+        swap_into_place(staging, target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return ReportResult(directory=target, index=target / "index.html",
+                        seconds=_time.perf_counter() - t_start, warnings=warnings,
+                        sections=status)

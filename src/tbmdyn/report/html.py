@@ -1,0 +1,248 @@
+"""The page of the report: HTML escaping, tables, figures, the CSS and the self-check script.
+
+The page needs no script to be read; one small inline script only fills the hidden
+``<pre id="selfcheck">`` (images loaded, headings, first frequencies, errors) so a headless browser
+can verify it. :class:`Page` writes figures (SVG shown, PNG linked) and CSV data into the report
+folder and returns the HTML that shows them.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from tbmdyn.style import save_figure
+
+__all__ = ["CSS", "SECTION_IDS", "SELFCHECK", "Page", "escape", "fmt", "frame_table", "html_table", "render_page",
+           "unavailable"]
+
+SECTION_IDS = {
+    "machine": "Machine",
+    "modal-analysis": "Modal analysis",
+    "resonance": "Resonance",
+    "time-response": "Time response",
+    "parameter-studies": "Parameter studies",
+    "against-the-paper": "Against the paper",
+    "files": "Data and files",
+}
+"""Stable ``id`` of every ``<h2>`` and its title (``parameter-studies`` only with studies)."""
+
+
+def escape(value: Any) -> str:
+    """``str(value)`` escaped for HTML text and attribute values."""
+    return html.escape(str(value), quote=True)
+
+
+def fmt(value: Any) -> str:
+    """A table cell: 6 significant digits, yes/no, lists comma-separated, None as a dash."""
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        if not math.isfinite(v):
+            return str(v)
+        return f"{v:.6g}"
+    if isinstance(value, list | tuple):
+        return ", ".join(fmt(v) for v in value)
+    if value is None:
+        return "—"
+    return str(value)
+
+
+def html_table(header: Sequence[str], rows: Sequence[Sequence[Any]], *, table_id: str | None = None,
+           row_attrs: Sequence[dict[str, str]] | None = None, numeric: Sequence[int] = (),
+           raw: bool = False, caption: str | None = None) -> str:
+    """An HTML table; cells are escaped unless ``raw``."""
+    out = [f'<table{f" id={chr(34)}{escape(table_id)}{chr(34)}" if table_id else ""}>']
+    if caption:
+        out.append(f"<caption>{caption}</caption>")
+    out.append("<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header) + "</tr></thead>")
+    out.append("<tbody>")
+    for i, row in enumerate(rows):
+        attrs = row_attrs[i] if row_attrs else {}
+        attr_text = "".join(f' {k}="{escape(v)}"' for k, v in attrs.items())
+        cells = []
+        for j, cell in enumerate(row):
+            text = cell if raw else escape(cell)
+            cls = ' class="num"' if j in numeric else ""
+            cells.append(f"<td{cls}>{text}</td>")
+        out.append(f"<tr{attr_text}>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table>")
+    return "\n".join(out)
+
+
+def frame_table(frame: pd.DataFrame, table_id: str | None = None, index_name: str | None = None,
+                 scale: float = 1.0) -> str:
+    """``frame`` as an HTML table, the index as the first column, numbers by :func:`fmt`."""
+    header = [index_name or (frame.index.name or ""), *[str(c) for c in frame.columns]]
+    if isinstance(frame.index, pd.MultiIndex):
+        header[0] = index_name or ".".join(str(n) for n in frame.index.names if n)
+    rows = []
+    for idx, row in frame.iterrows():
+        cells = [".".join(str(i) for i in idx) if isinstance(idx, tuple) else idx]
+        for v in row.to_numpy():
+            if isinstance(v, float | np.floating) and scale != 1.0:
+                v = float(v) * scale
+            cells.append(fmt(v))
+        rows.append(cells)
+    return html_table(header, rows, table_id=table_id, numeric=range(1, len(header)))
+
+
+@dataclass
+class Page:
+    """The report being written in the staging folder."""
+
+    root: Path
+    figure_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        (self.root / "figures").mkdir()
+        (self.root / "data").mkdir()
+
+    def csv(self, frame: pd.DataFrame, name: str, *, index: bool = True,
+            float_format: str | None = None) -> str:
+        """Write ``frame`` as ``data/NAME.csv``; its path relative to the page."""
+        rel = f"data/{name}.csv"
+        frame.to_csv(self.root / rel, index=index, float_format=float_format)
+        return rel
+
+    def figure(self, fig: Figure, stem: str, caption: str, alt: str, data: Sequence[str] = ()) -> str:
+        """Save ``fig`` as ``figures/STEM.svg`` and ``.png``; the ``<figure>`` showing it, linking ``data``."""
+        t0 = time.perf_counter()
+        save_figure(fig, self.root / "figures", stem)
+        self.figure_time += time.perf_counter() - t0
+        width, height = (round(v * 96) for v in fig.get_size_inches())
+        links = [f'<a href="figures/{stem}.svg">SVG</a>', f'<a href="figures/{stem}.png">PNG</a>']
+        links += [f'<a href="{escape(d)}">{escape(Path(d).name)}</a>' for d in data]
+        return (f'<figure id="fig-{stem}"><a href="figures/{stem}.png">'
+                f'<img src="figures/{stem}.svg" alt="{escape(alt)}" width="{width}" '
+                f'height="{height}"></a><figcaption>{caption} '
+                f'<span class="links">[{" · ".join(links)}]</span></figcaption></figure>')
+
+
+def unavailable(reason: str) -> str:
+    """The paragraph that stands for a section (or part) that could not be made."""
+    return f'<p class="unavailable">{escape(reason)}</p>'
+
+
+CSS = """
+:root { --ink:#1b1b1b; --muted:#5b5b5b; --rule:#d0d0d0; --flag:#fff1c2; --flag-edge:#E69F00; }
+* { box-sizing: border-box; }
+body { font: 15px/1.45 system-ui, -apple-system, "Segoe UI", "DejaVu Sans", sans-serif;
+       color: var(--ink); margin: 0 auto; max-width: 1320px; padding: 1.2rem 1.6rem 4rem; }
+h1 { font-size: 1.7rem; margin: .2rem 0 .3rem; }
+h2 { font-size: 1.35rem; margin: 2.4rem 0 .6rem; padding-top: .4rem;
+     border-top: 2px solid var(--ink); }
+h3 { font-size: 1.08rem; margin: 1.6rem 0 .4rem; }
+.meta, figcaption, .links { color: var(--muted); font-size: .88rem; }
+nav ol { columns: 2; margin: .4rem 0; }
+figure { margin: .8rem 0 1.4rem; }
+figure img { max-width: 100%; height: auto; display: block; border: 1px solid #eee; }
+table { border-collapse: collapse; font-size: .86rem; margin: .4rem 0 1rem; }
+th, td { border-bottom: 1px solid var(--rule); padding: .22rem .55rem; text-align: left;
+         vertical-align: top; }
+th { background: #f3f3f3; position: sticky; top: 0; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+tr.flagged td { background: var(--flag); }
+tr.flagged td:first-child { box-shadow: inset 4px 0 0 var(--flag-edge); }
+span.flagged { background: var(--flag); padding: 0 .25rem; }
+tr.rigid td { color: var(--muted); font-style: italic; }
+.scroll { overflow-x: auto; }
+.scroll.tall { max-height: none; }
+.agree { color: #00674f; font-weight: 600; }
+.differ { color: #a63d00; font-weight: 600; }
+.na { color: var(--muted); }
+.unavailable { padding: .6rem .9rem; background: #f3f3f3; border-left: 4px solid #888; }
+.warning { padding: .5rem .9rem; background: #fde3d4; border-left: 4px solid #D55E00; }
+ul.inline { display: flex; flex-wrap: wrap; gap: .35rem .6rem; padding-left: 0;
+            list-style: none; }
+ul.inline li { background: #eef3f8; border: 1px solid #c9d6e3; border-radius: 3px;
+               padding: .05rem .5rem; font-variant-numeric: tabular-nums; }
+code { font-size: .92em; }
+#selfcheck { display: none; }
+@media print {
+  body { max-width: none; padding: 0; font-size: 10pt; }
+  h2 { break-before: page; }
+  figure, table { break-inside: avoid; }
+  th { position: static; }
+  .links { display: none; }
+}
+"""
+
+SELFCHECK = """
+(function () {
+  var errors = [];
+  window.addEventListener("error", function (e) {
+    var t = e.target;
+    if (t && t !== window && (t.src || t.href)) { errors.push("failed to load " + (t.src || t.href)); }
+    else { errors.push(String(e.message || e)); }
+  }, true);
+  window.addEventListener("load", function () {
+    var images = Array.prototype.map.call(document.images, function (i) {
+      return {src: i.getAttribute("src"), ok: i.complete && i.naturalWidth > 0,
+              width: i.naturalWidth, height: i.naturalHeight};
+    });
+    var headings = Array.prototype.map.call(document.querySelectorAll("h2[id]"), function (h) {
+      return {id: h.id, text: h.textContent};
+    });
+    var rows = Array.prototype.map.call(
+      document.querySelectorAll("#frequency-table tbody tr"), function (r) {
+        return {mode: Number(r.getAttribute("data-mode")), hz: Number(r.getAttribute("data-hz")),
+                shown: r.cells[1].textContent};
+      });
+    document.getElementById("selfcheck").textContent = JSON.stringify({
+      errors: errors, images: images, headings: headings, frequency_rows: rows,
+      height: document.documentElement.scrollHeight});
+  });
+})();
+"""
+
+
+def render_page(title: str, meta: str, warnings: Sequence[str], sections: Sequence[tuple[str, str]]) -> str:
+    """The whole ``index.html``: head (CSS, self-check), header with warnings and contents, sections.
+
+    ``meta`` is HTML (escaped by the caller); ``sections`` are ``(id, html)`` with ids of
+    :data:`SECTION_IDS`.
+    """
+    nav = "".join(f'<li><a href="#{sid}">{escape(SECTION_IDS[sid])}</a></li>' for sid, _ in sections)
+    warn = ""
+    if warnings:
+        warn = '<div class="warning"><b>Warnings</b><ul>' + "".join(
+            f"<li>{escape(w)}</li>" for w in warnings) + "</ul></div>"
+    body = "\n".join(f'<section>\n<h2 id="{sid}">{escape(SECTION_IDS[sid])}</h2>\n{content}\n'
+                     "</section>" for sid, content in sections)
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="generator" content="tbmdyn">
+<title>{escape(title)}</title>
+<style>{CSS}</style>
+<script>{SELFCHECK}</script>
+</head>
+<body>
+<header>
+<h1>{escape(title)}</h1>
+<p class="meta">{meta}</p>
+{warn}
+<nav><b>Contents</b><ol>{nav}</ol></nav>
+</header>
+<main>
+{body}
+</main>
+<pre id="selfcheck"></pre>
+</body>
+</html>
+"""
