@@ -30,7 +30,7 @@ def time_section(page: Page, sim: ResponseResult | None, reason: str, report: Mo
     parts += [
         '<h3 id="time-histories">Time histories</h3>',
         page.figure(sim.plot("time"), "time_histories",
-                    "Displacement of every DOF of every body (mm; rotations in mrad, dashed).",
+                    "Displacement of every DOF of every body (mm; rotations in mrad, their titles bold).",
                     "time histories of every body", [disp_csv]),
         '<h3 id="spectra">Spectra</h3>',
         page.figure(plot_spectra(sim, mesh, spectra=spectra), "spectra",
