@@ -1,8 +1,9 @@
-"""High-level entry points: machine file in, results objects out.
+"""One machine at a time: machine in, result objects out.
 
-These functions tie the layers together for one machine (the command line uses only them):
-``build`` compiles the machine, ``modal`` runs the modal and resonance analysis, ``static``
-the static deflection under the mean cutterhead loads.
+These functions tie the lower layers together for one machine: :func:`build` compiles it,
+:func:`modal` runs the modal and resonance analysis, :func:`static` the static deflection under
+the mean cutterhead loads, :func:`simulate` the time response. Many machines (sweeps, the
+paper's studies, the optimizer) are in :mod:`tbmdyn.studies`, one layer up. All values are SI.
 """
 
 from __future__ import annotations
@@ -31,7 +32,26 @@ __all__ = ["ModalReport", "build", "load_machine", "mean_load_vector", "modal", 
 
 
 def build(machine: Machine) -> TBMModel:
-    """Compile ``machine``; with bearing roller geometry, linearize the bearing at the mean thrust."""
+    """Compile ``machine`` into its model (bodies, links, M, C, K).
+
+    Parameters
+    ----------
+    machine : Machine
+        A validated machine (:func:`tbmdyn.load_machine`).
+
+    Returns
+    -------
+    TBMModel
+        The model; with bearing roller geometry in the machine, the main bearing is linearized at
+        the mean thrust of the machine's loads.
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> tbm = tbmdyn.build(tbmdyn.load_machine())
+    >>> len(tbm.dofs), tbm.dofs[:3]
+    (64, ('split1.tau', 'split1.mu', 'split1.z'))
+    """
     thrust = None
     if machine.ring.bearing_rollers is not None:
         from tbmdyn.excitation.loads import make_loads
@@ -42,7 +62,19 @@ def build(machine: Machine) -> TBMModel:
 
 @dataclass(frozen=True)
 class ModalReport:
-    """Modal analysis of a machine with its resonance check and gear frequency table."""
+    """Modal analysis of a machine with its resonance check and gear frequency table.
+
+    Attributes
+    ----------
+    tbm : TBMModel
+        The model analysed.
+    modes : ModalResult
+        Frequencies, mass-normalized shapes, rigid flags, energy distribution, class labels.
+    campbell : CampbellResult
+        Excitation orders against the natural frequencies; the speeds to avoid.
+    gears : pandas.DataFrame
+        Rotation and mesh frequencies of pinion and ring gear (the paper's Table 4).
+    """
 
     tbm: TBMModel
     modes: ModalResult
@@ -51,10 +83,11 @@ class ModalReport:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies, Hz, ascending (rigid modes included, at 0)."""
         return self.modes.frequencies_hz
 
     def to_json_dict(self, n_modes: int | None = None) -> dict[str, Any]:
-        """The document of docs/formats.md (``tbmdyn modal --json``)."""
+        """The ``tbmdyn modal --json`` document (docs/formats.md); ``n_modes`` limits the modes listed."""
         ring = self.gears.loc["ring gear"]
         pinion = self.gears.loc["pinion"]
         return {
@@ -79,7 +112,24 @@ class ModalReport:
 
 
 def modal(machine: Machine) -> ModalReport:
-    """Natural frequencies, modes, energy distribution, Table 4 and speeds to avoid."""
+    """Natural frequencies, modes, energy distribution, Table 4 and speeds to avoid.
+
+    Parameters
+    ----------
+    machine : Machine
+        A validated machine.
+
+    Returns
+    -------
+    ModalReport
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> report = tbmdyn.modal(tbmdyn.load_machine())
+    >>> report.modes.table(3)["frequency_hz"].round(2).tolist()
+    [0.0, 8.4, 8.46]
+    """
     from tbmdyn.analysis.modal import modal_analysis
     from tbmdyn.analysis.resonance import campbell, gear_frequency_table
 
@@ -91,7 +141,8 @@ def modal(machine: Machine) -> ModalReport:
 
 
 def mean_load_vector(tbm: TBMModel) -> np.ndarray:
-    """Generalized mean cutterhead load (over one revolution, no fluctuation) on the DOFs."""
+    """Generalized mean cutterhead load on the DOFs (N, N*m): the mean over one revolution,
+    without the random fluctuation."""
     from tbmdyn.analysis.forcing import generalized_load
     from tbmdyn.excitation.loads import make_loads
 
@@ -99,7 +150,27 @@ def mean_load_vector(tbm: TBMModel) -> np.ndarray:
 
 
 def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> StaticResult:
-    """Static deflection under ``load`` (default: the mean cutterhead loads), motors balancing."""
+    """Static deflection under ``load``, the motors balancing the load torque.
+
+    Parameters
+    ----------
+    machine : Machine or TBMModel
+        The machine (compiled with :func:`build` if not yet).
+    load : numpy.ndarray, optional
+        Generalized load on the DOFs (N, N*m); default: the mean cutterhead loads
+        (:func:`mean_load_vector`).
+
+    Returns
+    -------
+    StaticResult
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> res = tbmdyn.static(tbmdyn.load_machine())
+    >>> round(res["center.z"] * 1e3, 3)  # mm: the thrust pushes the cutterhead back (-Z)
+    -0.313
+    """
     from tbmdyn.analysis.static import static_deflection
 
     tbm = machine if isinstance(machine, TBMModel) else build(machine)
@@ -111,10 +182,37 @@ def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> Stati
 def simulate(machine: Machine | TBMModel, *, duration: float | None = None, dt: float | None = None,
              seed: int | None = None, output_every: int | None = None, save_forces: bool = False,
              force_dt: bool = False, on_progress=None) -> ResponseResult:
-    """Newmark time response through the machine's loads (defaults from ``[solver]``).
+    """Newmark time response through the machine's cutting loads.
 
-    Returns a :class:`tbmdyn.analysis.response.ResponseResult` (time histories of every DOF, the
-    cutting loads, ``summary()``, ``body_summary()``, ``spectrum(label)``, ``to_xarray()``).
+    Parameters
+    ----------
+    machine : Machine or TBMModel
+        The machine (compiled with :func:`build` if not yet).
+    duration, dt : float, optional
+        Machine time and time step, s (default: the machine's ``[solver]``).
+    seed : int, optional
+        Seed of the load fluctuation (default: the machine's ``loads.seed``).
+    output_every : int, optional
+        Keep every N-th step (default: ``solver.output_every``).
+    save_forces : bool
+        Also keep the generalized force.
+    force_dt : bool
+        Accept a step coarser than 20 per mesh period.
+    on_progress : callable, optional
+        ``on_progress(done_steps, total_steps)``.
+
+    Returns
+    -------
+    ResponseResult
+        Time histories of every DOF (SI), the cutting loads, ``summary()``, ``body_summary()``,
+        ``spectrum(label)``, ``to_xarray()``.
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> res = tbmdyn.simulate(tbmdyn.load_machine(), duration=0.5, seed=1)
+    >>> res.displacement.shape
+    (501, 64)
     """
     from tbmdyn.analysis.response import simulate_model
 

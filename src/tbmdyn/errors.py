@@ -18,6 +18,7 @@ class InputError(ValueError):
 
     @property
     def message(self) -> str:
+        """The one-line message: ``source: key: reason`` (the parts that are set)."""
         parts = [p for p in (self.source, self.key) if p]
         parts.append(self.reason)
         return ": ".join(parts)

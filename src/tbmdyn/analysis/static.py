@@ -32,6 +32,7 @@ class StaticResult:
         return float(self.displacement[self.dofs.index(label)])
 
     def to_series(self) -> pd.Series:
+        """The deflection as a pandas Series over the DOF labels (m or rad)."""
         return pd.Series(self.displacement, index=list(self.dofs), name="displacement")
 
 

@@ -57,6 +57,7 @@ class TBMModel:
 
     @property
     def dofs(self) -> tuple[str, ...]:
+        """DOF labels ``body.direction`` in matrix order (:mod:`tbmdyn.model.labels`)."""
         return self.matrices.dofs
 
     @property
@@ -66,6 +67,7 @@ class TBMModel:
 
     @property
     def mesh_stiffness(self) -> np.ndarray:
+        """Mean stiffness of each gear mesh, N/m, in pinion order."""
         return self.matrices.k[list(self.mesh_links)]
 
     @property

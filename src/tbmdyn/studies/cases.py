@@ -247,6 +247,21 @@ def read_cases_csv(path: str | Path) -> tuple[list[str], list[list[Any]]]:
 def build_cases(base: Machine, vary: Sequence[str] = (), cases_file: str | Path | None = None) -> list[Case]:
     """Cases of ``vary`` texts and/or a cases CSV file (their product when both are given).
 
+    Parameters
+    ----------
+    base : Machine
+        The base machine (pseudo-parameters such as ``mass-fraction`` read it).
+    vary : sequence of str
+        ``PATH=V1,V2,...`` or ``PATH=START:STOP:N`` texts (the grammar above); several make the
+        Cartesian grid, the first slowest.
+    cases_file : str or Path, optional
+        A CSV with one column per parameter path and one row per case.
+
+    Returns
+    -------
+    list of Case
+        Each with its coordinates and its ``PATH=VALUE`` overrides.
+
     Examples
     --------
     >>> from tbmdyn import load_machine

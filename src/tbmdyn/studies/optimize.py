@@ -73,28 +73,34 @@ class OptimizeResult:
 
     @property
     def value_mean(self) -> float:
+        """Mean of the metric at the optimum over the fit's seed and the repeat seeds."""
         vals = [self.value, *self.repeats["value"]]
         return float(np.mean(vals))
 
     @property
     def value_std(self) -> float:
+        """Standard deviation of the metric at the optimum over those seeds (NaN with one)."""
         vals = [self.value, *self.repeats["value"]]
         return float(np.std(vals, ddof=1)) if len(vals) > 1 else math.nan
 
     @property
     def x_std(self) -> float:
+        """Standard deviation of the optimum's location over the fit and the refits (NaN with none)."""
         xs = [self.x, *self.refits["x"]]
         return float(np.std(xs, ddof=1)) if len(xs) > 1 else math.nan
 
     @property
     def at_bound(self) -> bool:
+        """True when the optimum lies within 1 % of the interval from a bound."""
         lo, hi = self.bounds
         return min(self.x - lo, hi - self.x) < 1e-2 * (hi - lo)
 
     def paper(self) -> tuple[float, str] | None:
+        """The paper's optimum of this parameter and its description, if it gives one."""
         return PAPER_OPTIMA.get(self.parameter)
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``tbmdyn optimize --json`` document (docs/formats.md)."""
         paper = self.paper()
         return {
             "parameter": self.parameter, "bounds": list(self.bounds), "metric": self.metric,

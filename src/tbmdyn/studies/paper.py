@@ -459,8 +459,33 @@ def run_study(name: str, machine: Machine, out_dir: str | Path, *, run: RunSetti
 
 def run_studies(names: str | Sequence[str], machine: Machine, out_dir: str | Path, **kwargs: Any
                 ) -> list[StudyResult]:
-    """Run several studies (``"all"``: the four) with :func:`run_study`'s keywords; also writes
-    ``findings.md`` with every table."""
+    """Run several of the paper's studies; also write ``findings.md`` with every findings table.
+
+    Parameters
+    ----------
+    names : str or sequence of str
+        Study names (:data:`STUDIES`), or ``"all"`` for the four.
+    machine : Machine
+        The base machine.
+    out_dir : str or Path
+        Folder for every study's files.
+    **kwargs
+        :func:`run_study`'s keywords (``run``, ``execution``, ``replicates``, ``quick``, ``overwrite``).
+
+    Returns
+    -------
+    list of StudyResult
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> from tbmdyn.studies import Execution, RunSettings
+    >>> results = tbmdyn.run_studies(["layout"], tbmdyn.load_machine(), getfixture("tmp_path"),
+    ...                              run=RunSettings(duration=0.6, transient=0.2), replicates=1,
+    ...                              execution=Execution(jobs=1))
+    >>> [r.name for r in results], list(results[0].summary.index)
+    (['layout'], ['uniform', 'symmetric', 'uneven'])
+    """
     if isinstance(names, str):
         names = list(STUDIES) if names == "all" else [names]
     for n in names:

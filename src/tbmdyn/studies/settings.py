@@ -114,6 +114,7 @@ class Execution:
 
     @property
     def uses_dask(self) -> bool:
+        """True when the cases run on a Dask cluster (a local one, or one at ``scheduler``)."""
         return bool(self.scheduler) or self.workers is not None
 
     def processes(self, cases: int) -> int:

@@ -232,7 +232,7 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
     >>> cases = build_cases(machine, ["drive.motor_shaft_stiffness=8.9e7,4.09e6"])
     >>> res = tbmdyn.sweep(machine, cases, ["freq:2"], getfixture("tmp_path") / "s.nc",
     ...                    execution=Execution(jobs=1))
-    >>> res.computed, [round(f, 2) for f in res.dataset["freq:2"].values]
+    >>> res.computed, res.dataset["freq:2"].values.round(2).tolist()
     (2, [22.89, 8.4])
     """
     t_start = time.perf_counter()
