@@ -501,7 +501,7 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
                                                           "the time response, s (default: "
                                                           "solver.duration)")] = None) -> None:
     """Everything for one machine as a self-contained HTML report: DIR/index.html, figures, data."""
-    from tbmdyn.output.report import stage_count, terminal_progress, write_report
+    from tbmdyn.report import stage_count, terminal_progress, write_report
 
     machine = _machine(config, set_)
     with terminal_progress(stage_count(studies, export or ())) as stage:
