@@ -41,6 +41,7 @@ class ModalResult:
 
     @property
     def n_modes(self) -> int:
+        """Number of modes (= number of DOFs)."""
         return len(self.eigenvalues)
 
     @cached_property

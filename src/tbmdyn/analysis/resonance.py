@@ -95,6 +95,7 @@ class CampbellResult:
         return [c for c in self.all_crossings or self.crossings if c.band_rpm[0] <= n <= c.band_rpm[1]]
 
     def to_frame(self) -> pd.DataFrame:
+        """The critical speeds as a table: speed (rpm), order, mode, frequency (Hz), the margin band (rpm)."""
         return pd.DataFrame(
             [{"speed_rpm": c.speed_rpm, "order": c.order, "mode": c.mode,
               "frequency_hz": c.frequency_hz, "band_low_rpm": c.band_rpm[0],

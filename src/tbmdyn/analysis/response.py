@@ -100,6 +100,7 @@ class ResponseResult:
 
     @property
     def sample_interval(self) -> float:
+        """Time between output samples, s (NaN with one sample)."""
         return float(self.time[1] - self.time[0]) if len(self.time) > 1 else math.nan
 
     def default_transient(self) -> float:
@@ -112,10 +113,11 @@ class ResponseResult:
         start = int(np.searchsorted(self.time, self.time[0] + skip - 1e-12))
         if start >= len(self.time) - 1:
             raise InputError(f"transient {skip:g} s leaves no samples of the {self.time[-1]:g} s record",
-                             key="--transient")
+                             key="transient")
         return slice(start, None)
 
     def index(self, label: str) -> int:
+        """Column of DOF ``label`` in the arrays; KeyError for an unknown label."""
         try:
             return self.dofs.index(label)
         except ValueError:
@@ -130,6 +132,7 @@ class ResponseResult:
                             columns=list(labels))
 
     def loads_frame(self) -> pd.DataFrame:
+        """The cutting loads F_L, T_L, M_X, M_Y, F_X, F_Y (N, N*m) over time (s)."""
         return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(LOAD_NAMES))
 
     def summary(self, transient: float | None = None) -> pd.DataFrame:
@@ -216,6 +219,7 @@ class ResponseResult:
         raise ValueError(f"kind must be 'time', 'loads' or 'spectra', got {kind!r}")
 
     def to_xarray(self):
+        """The dataset ``tbmdyn simulate`` writes (docs/formats.md), as an :class:`xarray.Dataset`."""
         import xarray as xr
 
         data = {
@@ -452,7 +456,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
     if not duration > 0:
         raise InputError(f"duration must be > 0, got {duration:g}", key="solver.duration")
     if output_every < 1:
-        raise InputError("must be >= 1", key="--output-every")
+        raise InputError("must be >= 1", key="output_every")
     n_steps = round(duration / dt)
     n = len(tbms[0].dofs)
     n_out = n_steps // output_every + 1
@@ -460,9 +464,9 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
     need = n_out * n * 8 * arrays
     if need > MAX_OUTPUT_BYTES:
         raise InputError(f"the output would take {need / 1024**3:.1f} GiB "
-                         f"(limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): decimate with "
-                         f"--output-every (e.g. {math.ceil(need / MAX_OUTPUT_BYTES) * output_every})",
-                         key="--output-every")
+                         f"(limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): keep every N-th step, "
+                         f"N >= {math.ceil(need / MAX_OUTPUT_BYTES) * output_every}",
+                         key="output_every")
     tbms = [_with_seed(t, seed) for t in tbms]
     loads = make_loads(tbms[0].machine)
     mean_loads = loads.mean_loads()

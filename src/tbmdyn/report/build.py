@@ -56,6 +56,7 @@ class ReportResult:
 
     @property
     def size_bytes(self) -> int:
+        """Total size of the report's files, bytes."""
         return sum(p.stat().st_size for p in self.directory.rglob("*") if p.is_file())
 
 
@@ -76,18 +77,49 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                  export: Sequence[str] = (), duration: float | None = None,
                  source: str | None = None, overrides: Sequence[str] = (),
                  progress: Stages | None = None) -> ReportResult:
-    """Write the HTML report of ``machine`` (a :class:`~tbmdyn.machine.schema.Machine`, a TOML
-    path, or ``None`` for the built-in machine) into the folder ``out_dir``.
+    """Write the HTML report of ``machine`` into the folder ``out_dir``.
 
-    ``studies`` adds the four parameter studies, ``export=("mat",)`` writes ``tbmdyn.mat``,
-    ``duration`` (s) is the simulated time of the time response (default ``solver.duration``).
-    ``source`` names the machine in the page (default: the path, or the built-in machine) and
-    ``overrides`` are the ``PATH=VALUE`` settings applied to a machine loaded here (and shown).
-    ``progress`` is a stage reporter (:func:`terminal_progress`; default: none).
+    The report is built in a temporary sibling folder and renamed into place when complete: an
+    interrupt or a failure leaves the old report (or nothing). A folder that is neither empty nor
+    an earlier tbmdyn report is refused.
 
-    Bad input raises :class:`~tbmdyn.errors.InputError` whose ``key`` names the parameter:
-    ``out_dir`` (a file, a foreign folder, not writable), ``export``, ``duration``, or the machine
-    file's key. A failing time response or study becomes a warning and its section says why.
+    Parameters
+    ----------
+    machine : Machine, str, Path or None
+        A machine, a machine TOML file, or None for the built-in machine.
+    out_dir : str or Path
+        The report folder: ``index.html``, ``figures/`` (SVG, PNG), ``data/`` (CSV), ``machine.toml``.
+    studies : bool
+        Also run the paper's four parameter studies (slow).
+    export : sequence of str
+        ``("mat",)`` also writes ``tbmdyn.mat`` (M, C, K, modes, time response).
+    duration : float, optional
+        Simulated time of the time response, s (default: ``solver.duration``).
+    source : str, optional
+        How the page names the machine (default: the path, or the built-in machine).
+    overrides : sequence of str
+        ``PATH=VALUE`` settings applied to a machine loaded here (and shown in the page).
+    progress : callable, optional
+        A stage reporter (:func:`tbmdyn.report.terminal_progress`; default: none).
+
+    Returns
+    -------
+    ReportResult
+        The folder, its index, the wall time, the warnings and each section's status.
+
+    Raises
+    ------
+    InputError
+        Bad input, with ``key`` naming the parameter: ``out_dir`` (a file, a foreign folder, not
+        writable), ``export``, ``duration``, or the machine file's key. A failing time response or
+        study is not an error: it becomes a warning and its section says why.
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> res = tbmdyn.write_report(None, getfixture("tmp_path") / "report", duration=0.5)
+    >>> res.index.name, res.sections["modal-analysis"]
+    ('index.html', 'ok')
     """
     t_start = _time.perf_counter()
     stage = progress or NullStages()
