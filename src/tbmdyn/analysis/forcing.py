@@ -6,7 +6,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tbmdyn.model.labels import CENTER_DOFS, SPLIT_DOFS
+from tbmdyn.model.labels import CENTER_DOFS, SPLIT_DOFS, dof_label
 from tbmdyn.model.tbm import TBMModel
 
 
@@ -17,9 +17,9 @@ class BodyLoadsLike(Protocol):
 
 def load_indices(tbm: TBMModel) -> tuple[np.ndarray, np.ndarray]:
     """DOF indices of the center block (6) and of the splits (n_splits x 3)."""
-    center = np.array([tbm.matrices.index(f"center.{d}") for d in CENTER_DOFS])
+    center = np.array([tbm.matrices.index(dof_label("center", d)) for d in CENTER_DOFS])
     n_splits = tbm.machine.cutterhead.split_count
-    splits = np.array([[tbm.matrices.index(f"split{i}.{d}") for d in SPLIT_DOFS]
+    splits = np.array([[tbm.matrices.index(dof_label(f"split{i}", d)) for d in SPLIT_DOFS]
                        for i in range(1, n_splits + 1)], dtype=int).reshape(n_splits, 3)
     return center, splits
 

@@ -68,7 +68,7 @@ from tbmdyn.excitation.cutters import CutterLayout, layout_for, split_azimuths
 from tbmdyn.excitation.geology import FaceZones, Fluctuation, grid_position
 from tbmdyn.machine.derived import derive
 from tbmdyn.machine.schema import Machine
-from tbmdyn.model.labels import CENTER_DOFS, LOAD_NAMES, SPLIT_DOFS
+from tbmdyn.model.labels import CENTER_DOFS, LOAD_NAMES, SPLIT_DOFS, dof_label
 
 MEAN_SAMPLES_PER_REV = 7200
 """Samples of one revolution averaged by :meth:`CutterLoads.mean_loads`."""
@@ -102,15 +102,15 @@ class BodyLoads:
 
     def dof_labels(self) -> list[str]:
         """Labels of the loaded DOFs (docs/model.md §2): ``split{i}.{tau,mu,z}``, ``center.*``."""
-        return [f"split{i}.{d}" for i in range(1, self.n_splits + 1) for d in SPLIT_DOFS] + [
-            f"center.{d}" for d in CENTER_DOFS]
+        return [dof_label(f"split{i}", d) for i in range(1, self.n_splits + 1) for d in SPLIT_DOFS] + [
+            dof_label("center", d) for d in CENTER_DOFS]
 
     def by_label(self) -> dict[str, np.ndarray]:
         """``{dof label: load}`` for every loaded DOF ((nt,) arrays, or 0-d for an instant)."""
-        out = {f"center.{d}": self.center[..., j] for j, d in enumerate(CENTER_DOFS)}
+        out = {dof_label("center", d): self.center[..., j] for j, d in enumerate(CENTER_DOFS)}
         for i in range(self.n_splits):
             for j, d in enumerate(SPLIT_DOFS):
-                out[f"split{i + 1}.{d}"] = self.splits[..., i, j]
+                out[dof_label(f"split{i + 1}", d)] = self.splits[..., i, j]
         return out
 
     def generalized(self, labels: Sequence[str]) -> np.ndarray:

@@ -19,6 +19,8 @@ from typing import Literal
 
 import numpy as np
 
+from tbmdyn.model.labels import dof_label
+
 Kind = Literal["translation", "rotation"]
 
 _GLOBAL = {
@@ -292,7 +294,7 @@ class Model:
         for b in bodies:
             self._slices[b.name] = slice(start, start + len(b.dofs))
             start += len(b.dofs)
-        self.dofs = tuple(f"{b.name}.{d.name}" for b in bodies for d in b.dofs)
+        self.dofs = tuple(dof_label(b.name, d.name) for b in bodies for d in b.dofs)
         self._index = {label: i for i, label in enumerate(self.dofs)}
 
     @property
