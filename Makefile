@@ -17,7 +17,7 @@ report: $(STAMP)
 	@echo "open report/index.html"
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 	$(BIN)/ruff check src tests benchmarks
 
 lint: $(STAMP)

@@ -151,9 +151,19 @@ def chromium(profile: Path, *args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="headless Chromium not installed at "
-                    "/usr/bin/chromium (Debian: apt-get install chromium)")
+def require_chromium() -> None:
+    """The browser check is part of the product's tests: no Chromium fails it (CI installs one),
+    unless the run says explicitly that it goes without (TBMDYN_SKIP_BROWSER=1: reported as a skip)."""
+    if CHROMIUM.exists():
+        return
+    if os.environ.get("TBMDYN_SKIP_BROWSER") == "1":
+        pytest.skip("TBMDYN_SKIP_BROWSER=1: the report is not checked in a browser")
+    pytest.fail("headless Chromium is not installed at /usr/bin/chromium (Debian: apt-get install chromium; "
+                "or set TBMDYN_SKIP_BROWSER=1 to run without the browser check)", pytrace=False)
+
+
 def test_report_in_headless_chromium(report_dir: Path, modal_json: dict, tmp_path: Path) -> None:
+    require_chromium()
     url = (report_dir / "index.html").resolve().as_uri()
     proc = chromium(tmp_path / "profile", "--enable-logging=stderr", "--v=0", "--dump-dom", url)
     assert proc.returncode == 0, proc.stderr[-2000:]

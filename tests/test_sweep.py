@@ -3,6 +3,7 @@
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -129,7 +130,8 @@ def test_modal_sweep_store_and_exact_values(machine, tmp_path):
     ds2 = xr.load_dataset(tmp_path / "p.nc")
     for m in MODAL:
         np.testing.assert_array_equal(ds2[m].values, ds[m].values)
-    assert len(set(ds2["worker"].values)) >= 1 and res2.computed == 6
+    workers = {str(w) for w in ds2["worker"].values}
+    assert res2.computed == 6 and f"{socket.gethostname()}:{os.getpid()}" not in workers  # ran in the pool
     again = sw.run_sweep(machine, cases, MODAL, tmp_path / "p.nc", execution=Execution(jobs=2))
     assert (again.computed, again.skipped) == (0, 6)
     with pytest.raises(InputError, match="other settings"):
@@ -321,7 +323,6 @@ def test_killed_sweep_resumes(tmp_path):
 
 @pytest.fixture(scope="module")
 def dask_cluster(tmp_path_factory):
-    pytest.importorskip("distributed")
     d = tmp_path_factory.mktemp("dask")
     sched_file = d / "scheduler.json"
     env = _cli_env()

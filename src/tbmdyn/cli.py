@@ -516,6 +516,9 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
 
 def main() -> None:
     """Entry point of the ``tbmdyn`` script."""
+    from tbmdyn.runtime import single_thread_blas_env
+
+    single_thread_blas_env()  # before numpy loads: reproducible numbers (tbmdyn.runtime)
     app()
 
 

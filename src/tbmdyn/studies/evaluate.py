@@ -22,6 +22,7 @@ from tbmdyn import api
 from tbmdyn.analysis.response import load_signature, simulate_models
 from tbmdyn.errors import InputError, one_line
 from tbmdyn.machine.schema import Machine
+from tbmdyn.runtime import one_blas_thread
 from tbmdyn.studies.cases import case_machine
 from tbmdyn.studies.metrics import CaseError, Metric, metrics_from_response, parse_metric, parse_metrics
 from tbmdyn.studies.settings import DEFAULT_TRANSIENT
@@ -172,9 +173,9 @@ def _run_batch(group: list[tuple[dict[str, Any], Any, Any]]) -> Iterator[dict[st
 
 
 def iter_batched(payloads: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:
-    """Run the case tasks in this process, batching those that share their loads (:func:`_batches`)."""
+    """Run the case tasks in this process, batching those that share their loads (:func:`_batches`),
+    each group with one BLAS thread (reproducible numbers, :mod:`tbmdyn.runtime`)."""
     for group in _batches(payloads):
-        if len(group) == 1:
-            yield run_case_task(group[0][0])
-        else:
-            yield from _run_batch(group)
+        with one_blas_thread():
+            results = [run_case_task(group[0][0])] if len(group) == 1 else list(_run_batch(group))
+        yield from results

@@ -17,8 +17,10 @@ from pathlib import Path
 from typing import Any
 
 from tbmdyn.errors import InputError, one_line
+from tbmdyn.runtime import one_blas_thread, single_thread_blas
 
-__all__ = ["exit_with_parent", "iter_dask", "iter_processes", "mp_context", "process_map", "task_key"]
+__all__ = ["exit_with_parent", "in_one_blas_thread", "iter_dask", "iter_processes", "mp_context", "process_map",
+           "task_key", "worker_init"]
 
 Payload = dict[str, Any]
 Task = Callable[[Payload], Any]
@@ -61,10 +63,22 @@ def exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="tbmdyn-parent-watch", daemon=True).start()
 
 
+def worker_init(parent_pid: int) -> None:
+    """Initializer of a pool worker: one BLAS thread (:mod:`tbmdyn.runtime`), ends with its parent."""
+    single_thread_blas()
+    exit_with_parent(parent_pid)
+
+
+def in_one_blas_thread(task: Task, payload: Payload) -> Any:
+    """``task(payload)`` in a process whose BLAS runs one thread (a Dask worker's task)."""
+    single_thread_blas()
+    return task(payload)
+
+
 def _pool(jobs: int):
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp_context(), initializer=exit_with_parent,
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp_context(), initializer=worker_init,
                                initargs=(os.getpid(),))
 
 
@@ -100,7 +114,8 @@ def iter_processes(task: Task, payloads: Sequence[Payload], jobs: int) -> Iterat
 def process_map(fn: Callable[..., Any], args: Sequence[tuple[Any, ...]], jobs: int) -> list[Any]:
     """``[fn(*a) for a in args]``, in ``jobs`` worker processes when there is more than one."""
     if jobs <= 1 or len(args) <= 1:
-        return [fn(*a) for a in args]
+        with one_blas_thread():
+            return [fn(*a) for a in args]
     with _pool(min(jobs, len(args))) as pool:
         return [f.result() for f in [pool.submit(fn, *a) for a in args]]
 
@@ -128,7 +143,7 @@ def iter_dask(task: Task, payloads: Sequence[Payload], *, scheduler: str | None,
                                dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
-        futures = [client.submit(task, p, key=key(p), pure=False) for p in payloads]
+        futures = [client.submit(in_one_blas_thread, task, p, key=key(p), pure=False) for p in payloads]
     except BaseException:
         client.close()
         if cluster is not None:

@@ -1,0 +1,30 @@
+"""Reproducible numbers: every process that computes runs BLAS on one thread (tbmdyn.runtime)."""
+
+import subprocess
+import sys
+
+from threadpoolctl import threadpool_info
+
+from tbmdyn.runtime import one_blas_thread
+
+
+def blas_threads() -> set[int]:
+    return {info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"}
+
+
+def test_the_command_line_and_its_workers_run_one_blas_thread():
+    code = ("import tbmdyn.cli as cli; cli.app = lambda: None; cli.main();"  # the entry point, no command
+            "import numpy; from threadpoolctl import threadpool_info;"
+            "print(sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"PATH": ""}).stdout.strip()
+    assert out == "[1]"
+
+
+def test_in_process_runs_restore_the_callers_threads():
+    import numpy  # noqa: F401 - loads BLAS
+
+    before = blas_threads()
+    with one_blas_thread():
+        assert blas_threads() == {1}
+    assert blas_threads() == before
