@@ -12,7 +12,8 @@ from tbmdyn.errors import InputError
 from tbmdyn.machine.loader import load_machine
 from tbmdyn.studies import Execution, RunSettings, tables
 from tbmdyn.studies import paper as st
-from tbmdyn.studies.cases import case_machine
+from tbmdyn.studies.cases import case_machine, make_case
+from tbmdyn.studies.evaluate import evaluate_case
 from tbmdyn.studies.optimize import optimize, parse_bounds
 
 runner = CliRunner()
@@ -74,12 +75,13 @@ def test_studies_produce_their_files(all_studies):
         assert (out / f"{r.name}.png").read_bytes()[:4] == b"\x89PNG"
         assert "<svg" in (out / f"{r.name}.svg").read_text()[:1000]
         assert (r.data["status"] == "done").all(), r.data["error"]
-        assert list(r.findings.columns) == ["quantity", "ours", "paper", "note"]
+        assert list(r.findings.columns) == ["quantity", "ours", "paper", "verdict", "note"]
+        assert set(r.findings["verdict"]) <= {st.AGREES, st.DIFFERS, st.NOT_SIGNIFICANT, st.NOT_COMPARED}
         assert "n/a" not in " ".join(r.findings["ours"])
         md = (out / f"{r.name}-findings.md").read_text()
-        assert "| quantity | ours | paper |" in md
+        assert "| quantity | ours | paper | verdict |" in md
     text = (out / "findings.md").read_text()
-    assert "53 %" in text and "2.2 rpm" in text and "uniform" in text and "solid short" in text
+    assert all(f"## {r.title}" in text for r in results)
     mass = pd.read_csv(out / "mass-ratio.csv")
     assert sorted(mass["center_mass_pct"]) == [40.0, 45.0, 50.0, 55.0, 60.0]
     assert "cutterhead.center_mass=25600.0; cutterhead.split_mass=9600.0" in mass["case_key"].iloc[0]
@@ -131,8 +133,13 @@ def test_optimize_modal_metric_at_a_bound(machine):
 def test_optimize_mass_fraction_with_the_time_response(machine):
     res = optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z", run=RunSettings(duration=0.6, transient=0.2),
                    execution=Execution(jobs=1), xatol=0.01, repeats=1, refits=0)
-    assert 0.4 <= res.x <= 0.6 and len(res.repeats) == 1 and np.isfinite(res.value_std)
-    assert "paper 53 %" in "\n".join(res.lines())
+    assert len(res.repeats) == 1 and np.isfinite(res.value_std)
+    # no worse than either bound, each evaluated here on its own with the fit's seed
+    for x in (0.4, 0.6):
+        m = case_machine(machine, make_case([("mass-fraction", x)], machine).overrides)
+        edge = evaluate_case(m, ["p2p:center.z"], transient=0.2, seed=res.seed, duration=0.6)["p2p:center.z"]
+        assert res.value <= edge * (1 + 1e-12)
+    assert min(res.history["value"]) == res.value
 
 
 def test_optimize_cli(tmp_path):
@@ -156,3 +163,49 @@ def test_parse_bounds():
     assert parse_bounds("0.4:0.6") == (0.4, 0.6)
     with pytest.raises(InputError):
         parse_bounds("0.4")
+
+
+# ---------------------------------------------------------------------------------------------
+# the verdicts against the paper follow their rules
+
+
+def summary_of(values, spread, index):
+    """A study summary with one metric ``m``: means ``values``, every load-seed spread ``spread``."""
+    mean = pd.DataFrame({"m": values}, index=index)
+    std = pd.DataFrame({"m": [spread] * len(values)}, index=index)
+    return pd.concat({"mean": mean, "std": std, "n": mean * 0 + 3}, axis=1)
+
+
+def test_an_optimum_near_the_papers_agrees_and_one_far_from_it_differs():
+    pct = [40.0, 45.0, 50.0, 55.0, 60.0]
+    clear = summary_of([5.0, 4.0, 3.0, 3.5, 4.5], 0.1, pct)  # minimum at 50 %, differences >> spread
+    assert st.verdict_near(50.0, 53.0, 2.5, clear, "m") == st.DIFFERS  # 3 points off, tolerance 2.5
+    assert st.verdict_near(55.0, 53.0, 2.5, clear, "m") == st.AGREES
+    noisy = summary_of([5.0, 4.0, 3.0, 3.5, 4.5], 2.0, pct)  # span 2 <= 2 x spread 2: not significant
+    assert st.verdict_near(50.0, 53.0, 2.5, noisy, "m") == st.NOT_SIGNIFICANT
+    assert st.verdict_near(None, 53.0, 2.5, clear, "m") == st.NOT_COMPARED
+
+
+def test_choices_intervals_and_bounds_compare_by_rule():
+    layouts = summary_of([1.0, 2.0, 1.5], 0.01, ["uniform", "symmetric", "uneven"])
+    assert st.verdict_is("uniform", "uniform", layouts, "m") == st.AGREES
+    assert st.verdict_is("uneven", "uniform", layouts, "m") == st.DIFFERS
+    speeds = summary_of([1.0, 3.0, 2.0], 0.01, [2.0, 3.5, 5.0])
+    assert st.verdict_in(3.5, (3.0, 4.0), speeds, "m") == st.AGREES
+    assert st.verdict_in(5.0, (3.0, 4.0), speeds, "m") == st.DIFFERS
+    assert st.verdict_at_most(0.03, 0.035) == st.AGREES and st.verdict_at_most(0.04, 0.035) == st.DIFFERS
+
+
+def test_the_studies_verdicts_are_computed_from_their_data(all_studies):
+    """Each verdict equals its rule applied to the study's own summary (not a fixed string)."""
+    _, results = all_studies
+    by_name = {r.name: r for r in results}
+    mass = by_name["mass-ratio"]
+    amp = mass.summary["mean"]["p2p:center.z"]
+    best = float(amp.idxmin())
+    want = st.verdict_near(best, 53.0, 2.5, mass.summary, "p2p:center.z")
+    assert mass.findings["verdict"].iloc[0] == want
+    layout = by_name["layout"]
+    radial = layout.summary["mean"]["radial-rms:center"]
+    assert layout.findings["verdict"].iloc[0] == st.verdict_is(radial.idxmin(), "uniform", layout.summary,
+                                                               "radial-rms:center")

@@ -447,10 +447,10 @@ def study(name: Annotated[str, typer.Argument(help="mass-ratio, speed, layout, m
     console = _console()
     for res in results:
         table = Table(title=f"{res.title} (paper {res.figure_ref}): {res.settings['description']}")
-        for col in ("quantity", "ours", "paper"):
+        for col in ("quantity", "ours", "paper", "verdict"):
             table.add_column(col, overflow="fold")
         for row in res.findings.itertuples(index=False):
-            table.add_row(row.quantity, row.ours, row.paper)
+            table.add_row(row.quantity, row.ours, row.paper, row.verdict)
         console.print(table)
         console.print("wrote " + ", ".join(str(p) for p in res.files.values()))
 

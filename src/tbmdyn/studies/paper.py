@@ -66,6 +66,12 @@ __all__ = [
 
 STUDIES = ("mass-ratio", "speed", "layout", "motor-shaft")
 
+PAPER_CENTER_OPTIMUM_PCT = 53.0  # [§4.1] least amplitude at a 53 % center block
+PAPER_SPLIT_OPTIMUM_PCT = 13.0  # [§4.1] ... and 13 % per split
+PAPER_RADIAL_PEAK_RPM = (3.0, 4.0)  # [§4.2] radial vibration peaks within 3-4 rpm
+PAPER_TORSION_MIN_RPM = 2.2  # [§4.2] least torsional vibration
+PAPER_SOLID_SHORT_MAX_MM = 0.035  # [§4.4] solid short shaft: gear vibration <= 3.5e-2 mm
+
 DEFAULT_DURATION = 10.0
 DEFAULT_REPLICATES = 3
 MAX_WINDOW_S = 60.0
@@ -102,9 +108,9 @@ class StudyResult:
         """The findings as a markdown section."""
         lines = [f"## {self.title} (paper {self.figure_ref})", "",
                  f"{self.settings.get('description', '')}", "",
-                 "| quantity | ours | paper | note |", "|---|---|---|---|"]
+                 "| quantity | ours | paper | verdict | note |", "|---|---|---|---|---|"]
         for row in self.findings.itertuples(index=False):
-            lines.append(f"| {row.quantity} | {row.ours} | {row.paper} | {row.note} |")
+            lines.append(f"| {row.quantity} | {row.ours} | {row.paper} | {row.verdict} | {row.note} |")
         return "\n".join(lines) + "\n"
 
 
@@ -181,8 +187,58 @@ def _pm(value: float, std: float, unit: str) -> str:
     return f"{_fmt(value)} ± {_fmt(std, 2)} {unit}"
 
 
-def _finding(quantity: str, ours: str, paper: str, note: str = "") -> dict[str, str]:
-    return {"quantity": quantity, "ours": ours, "paper": paper, "note": note}
+AGREES, DIFFERS, NOT_SIGNIFICANT, NOT_COMPARED = "agrees", "differs", "not significant", "not compared"
+"""Verdicts of a finding against the paper's: computed by the rule each finding states, never
+written by hand."""
+
+
+def _finding(quantity: str, ours: str, paper: str, note: str = "", verdict: str = NOT_COMPARED) -> dict[str, str]:
+    return {"quantity": quantity, "ours": ours, "paper": paper, "verdict": verdict, "note": note}
+
+
+def significant(summary: pd.DataFrame, metric: str) -> bool:
+    """True when the values differ by more than twice the median load-seed spread (with one seed
+    per case there is no spread: every difference counts)."""
+    mean = summary["mean"][metric].dropna()
+    std = summary["std"][metric].dropna()
+    if len(mean) < 2:
+        return False
+    return std.empty or float(mean.max() - mean.min()) > 2.0 * float(np.median(std))
+
+
+def verdict_near(ours: Any, paper: float, tolerance: float, summary: pd.DataFrame, metric: str) -> str:
+    """``agrees`` when our optimum lies within ``tolerance`` of the paper's, ``differs`` when it does
+    not, ``not significant`` when the metric's differences are inside the load-seed spread."""
+    if ours is None:
+        return NOT_COMPARED
+    if not significant(summary, metric):
+        return NOT_SIGNIFICANT
+    return AGREES if abs(float(ours) - paper) <= tolerance else DIFFERS
+
+
+def verdict_in(ours: Any, interval: tuple[float, float], summary: pd.DataFrame, metric: str) -> str:
+    """``agrees`` when our value lies in the paper's interval (the spread rule as :func:`verdict_near`)."""
+    if ours is None:
+        return NOT_COMPARED
+    if not significant(summary, metric):
+        return NOT_SIGNIFICANT
+    return AGREES if interval[0] <= float(ours) <= interval[1] else DIFFERS
+
+
+def verdict_is(ours: Any, paper: Any, summary: pd.DataFrame, metric: str) -> str:
+    """``agrees`` when our choice is the paper's (the spread rule as :func:`verdict_near`)."""
+    if ours is None:
+        return NOT_COMPARED
+    if not significant(summary, metric):
+        return NOT_SIGNIFICANT
+    return AGREES if ours == paper else DIFFERS
+
+
+def verdict_at_most(value: float, limit: float) -> str:
+    """``agrees`` when ``value`` does not exceed the paper's bound."""
+    if value is None or not np.isfinite(value):
+        return NOT_COMPARED
+    return AGREES if value <= limit else DIFFERS
 
 
 def _within_spread(summary: pd.DataFrame, metric: str, scale: float = 1.0) -> str:
@@ -232,14 +288,19 @@ def _mass_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
         "center mass fraction with the least center-block amplitude",
         f"{_fmt(c_best)} % ({_pm(_mm(c_amp[c_best]), _mm(spread[c_best]), 'mm')})" if c_best is not None
         else "n/a",
-        "53 %", "amplitude = half peak-to-peak of center.z; " + _within_spread(summary, "p2p:center.z", 0.5)))
+        "53 %", "amplitude = half peak-to-peak of center.z; agrees within 2.5 % (half the Table 5 step); "
+        + _within_spread(summary, "p2p:center.z", 0.5),
+        verdict_near(c_best, PAPER_CENTER_OPTIMUM_PCT, 2.5, summary, "p2p:center.z")))
     rows.append(_finding("center mass fraction with the least center-block RMS (axial)",
-                         f"{_fmt(c_rms)} %" if c_rms is not None else "n/a", "53 %", "RMS of center.z"))
+                         f"{_fmt(c_rms)} %" if c_rms is not None else "n/a", "53 %", "RMS of center.z",
+                         verdict_near(c_rms, PAPER_CENTER_OPTIMUM_PCT, 2.5, summary, "rms:center.z")))
     rows.append(_finding(
         "split mass fraction with the least split amplitude",
         f"{_fmt((100 - s_best) / 4)} % (center {_fmt(s_best)} %)" if s_best is not None else "n/a",
         "13 % (center 48 %)", "largest over the four splits of half peak-to-peak of split.z; the paper's 13 % "
-        "split and 53 % center optima are not one design (4 x 13 % + 53 % = 105 %)"))
+        "split and 53 % center optima are not one design (4 x 13 % + 53 % = 105 %)",
+        verdict_near(None if s_best is None else (100 - s_best) / 4, PAPER_SPLIT_OPTIMUM_PCT, 0.625, summary,
+                     "p2p:split*.z")))
     lo, hi = c_amp.min(), c_amp.max()
     rows.append(_finding("center-block amplitude range over 40-60 %",
                          f"{_fmt(_mm(lo))}-{_fmt(_mm(hi))} mm ({_fmt(100 * (hi - lo) / hi, 2)} % variation)",
@@ -259,13 +320,14 @@ def _speed_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     rows = [
         _finding("speed of the largest radial RMS (center block)", f"{_fmt(r_peak)} rpm "
                  f"({_fmt(_mm(radial.get(r_peak, np.nan)))} mm)" if r_peak is not None else "n/a",
-                 "a peak within 3-4 rpm"),
+                 "a peak within 3-4 rpm", "", verdict_in(r_peak, PAPER_RADIAL_PEAK_RPM, summary, "radial-rms:center")),
         _finding("local peaks of the radial RMS (above both neighbours by more than the seed spread)",
                  ", ".join(f"{_fmt(v)} rpm" for v in _local_peaks(summary, "radial-rms:center")) or "none",
                  "3-4 rpm", "compare with the speeds to avoid of tbmdyn modal"),
         _finding("speed of the least torsional RMS (center block rz)",
                  f"{_fmt(t_min)} rpm ({_fmt(_mm(tors.get(t_min, np.nan)))} mrad)" if t_min is not None else "n/a",
-                 "2.2 rpm"),
+                 "2.2 rpm", "agrees within 0.25 rpm (the sweep step)",
+                 verdict_near(t_min, PAPER_TORSION_MIN_RPM, 0.25, summary, "rms:center.rz")),
         _finding("radial RMS at the engineering speeds 1.44, 2.7, 4, 5.44, 6.85 rpm",
                  ", ".join(_fmt(_mm(v)) for v in eng["radial-rms:center"]) + " mm", "Fig. 12 (curve)"),
         _finding("torsional RMS at the engineering speeds",
@@ -283,9 +345,11 @@ def _layout_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     rows = [
         _finding("layout with the least radial vibration (center block RMS)",
                  f"{best} ({_pm(_mm(radial[best]), _mm(s['radial-rms:center'][best]), 'mm')})",
-                 "uniform", _within_spread(summary, "radial-rms:center")),
+                 "uniform", _within_spread(summary, "radial-rms:center"),
+                 verdict_is(best, "uniform", summary, "radial-rms:center")),
         _finding("layout with the largest radial vibration",
-                 f"{worst} ({_fmt(_mm(radial[worst]))} mm)", "symmetric"),
+                 f"{worst} ({_fmt(_mm(radial[worst]))} mm)", "symmetric", "",
+                 verdict_is(worst, "symmetric", summary, "radial-rms:center")),
         _finding("largest radial vibration of the symmetric layout (center block)",
                  f"{_fmt(_mm(m['radial-max:center']['symmetric']))} mm", "about 0.2 mm",
                  "radial-max of the vibration about the mean"),
@@ -308,12 +372,15 @@ def _shaft_findings(summary: pd.DataFrame, spec: _Spec) -> pd.DataFrame:
     rows = [
         _finding("steadiest connection (least pinion radial vibration RMS)",
                  f"{steadiest} ({_fmt(_mm(rms[steadiest]))} mm)", "solid short",
-                 _within_spread(summary, "radial-rms:pinion*")),
+                 _within_spread(summary, "radial-rms:pinion*"),
+                 verdict_is(steadiest, "solid short", summary, "radial-rms:pinion*")),
         _finding("largest pinion radial displacement (solid short / solid long / hollow long)",
                  " / ".join(_fmt(_mm(tot[k])) for k in names) + " mm", "solid short <= 3.5e-2 mm",
-                 "total (static + vibration) radial displacement of the pinions"),
+                 "total (static + vibration) radial displacement of the pinions",
+                 verdict_at_most(_mm(tot["solid short"]), PAPER_SOLID_SHORT_MAX_MM)),
         _finding("connection with the widest span (p-p) of pinion radial vibration",
-                 f"{widest} ({_fmt(_mm(span[widest]))} mm)", "hollow long (avoid it)"),
+                 f"{widest} ({_fmt(_mm(span[widest]))} mm)", "hollow long (avoid it)", "",
+                 verdict_is(widest, "hollow long", summary, "p2p:pinion*.[hv]")),
         _finding("shaft twist RMS, motor - pinion (solid short / solid long / hollow long)",
                  " / ".join(_fmt(_mm(twist[k])) for k in names) + " mrad", "not given"),
     ]
