@@ -33,7 +33,16 @@ def test_two_mass_chain():
     a, b, c = m1 * m2, -(m1 * k2 + m2 * (k1 + k2)), k1 * k2
     w2 = sorted(((-b - math.sqrt(b * b - 4 * a * c)) / (2 * a), (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)))
     expected = np.sqrt(w2) / (2 * math.pi)
-    np.testing.assert_allclose(modal_analysis(mats).frequencies_hz, expected, rtol=REL)
+    modes = modal_analysis(mats)
+    np.testing.assert_allclose(modes.frequencies_hz, expected, rtol=REL)
+    # kinetic-energy share of each mass in each mode, by hand: the shape (1, r) with
+    # r = (k1 + k2 - w^2 m1) / k2 from the first row of (K - w^2 M) phi = 0, so the shares are
+    # m1 / (m1 + m2 r^2) and m2 r^2 / (m1 + m2 r^2) - not a normalisation the code could force
+    for k, w2_k in enumerate(w2):
+        r = (k1 + k2 - w2_k * m1) / k2
+        share_a = m1 / (m1 + m2 * r * r)
+        assert modes.energy_by_dof.iloc[k]["a.x"] == pytest.approx(share_a, rel=1e-9)
+        assert modes.energy_by_dof.iloc[k]["b.x"] == pytest.approx(1 - share_a, rel=1e-9)
 
 
 @pytest.mark.parametrize("internal", [True, False])

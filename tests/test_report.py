@@ -133,8 +133,19 @@ def test_mat_export(report_dir: Path, modal_json: dict) -> None:
     n = len(modal_json["dofs"])
     for key in ("M", "C", "K", "mode_shapes"):
         assert mat[key].shape == (n, n), key
-    np.testing.assert_array_equal(mat["frequencies_hz"].ravel(), modal_json["frequencies_hz"])
     assert [str(d[0]) for d in mat["dofs"].ravel()] == modal_json["dofs"]
+    # the exported matrices are the machine's: their own eigenproblem gives the exported
+    # frequencies and mass-normalized shapes (solved here, not taken from tbmdyn)
+    import scipy.linalg
+
+    w2 = np.clip(scipy.linalg.eigh(mat["K"], mat["M"], eigvals_only=True), 0, None)
+    f = np.sqrt(w2) / (2 * np.pi)
+    np.testing.assert_allclose(mat["frequencies_hz"].ravel()[1:], f[1:], rtol=1e-9)
+    assert mat["frequencies_hz"].ravel()[0] == 0 and f[0] < 1e-3
+    phi = mat["mode_shapes"]
+    np.testing.assert_allclose(phi.T @ mat["M"] @ phi, np.eye(n), atol=1e-9)
+    np.testing.assert_allclose(np.diag(phi.T @ mat["K"] @ phi)[1:], w2[1:], rtol=1e-8)
+    assert np.allclose(mat["C"], mat["C"].T) and not np.allclose(mat["C"], 0)
     assert mat["displacement"].shape == (mat["time"].size, n)
     assert mat["loads"].shape == (mat["load_time"].size, 6)
 

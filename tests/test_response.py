@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.signal
 import xarray as xr
 from typer.testing import CliRunner
@@ -105,7 +106,15 @@ def test_netcdf_layout_and_summary_json(tmp_path):
     doc = json.loads(js.read_text())
     rows = {(row["body"], row["component"]): row for row in doc["rows"]}
     assert rows[("center", "z")]["unit"] == "mm"
-    assert rows[("center", "radial")]["rms"] >= 0
+    # the radial row by hand from the file: |(x, y)| of center's total displacement after the
+    # transient, its RMS about its mean, in mm
+    ds = xr.open_dataset(nc, engine="h5netcdf")
+    keep = ds.time.values >= ds.time.values[0] + doc["transient_s"] - 1e-12
+    xy = ds.displacement.sel(dof=["center.x", "center.y"]).values[keep]
+    ds.close()
+    rho = np.hypot(xy[:, 0], xy[:, 1])
+    assert rows[("center", "radial")]["rms"] == pytest.approx(np.std(rho) * 1e3, rel=1e-9)
+    assert rows[("center", "radial")]["max_abs"] == pytest.approx(rho.max() * 1e3, rel=1e-9)
     assert "center" in r.stdout and "radial" in r.stdout
 
 
@@ -118,7 +127,14 @@ def test_summary_statistics_by_hand():
     body = res.body_summary(transient=0.05)
     assert body.loc[("center", "z"), "rms"] == pytest.approx(np.std(x) * 1e3)
     spec = res.spectrum("center.z", transient=0.05)
-    assert spec.index[0] == 0 and (spec >= 0).all()
+    # the right series, window and sample rate: Welch by hand on the same samples
+    fs = 1.0 / (res.time[1] - res.time[0])
+    f, p = scipy.signal.welch(x - x.mean(), fs=fs, nperseg=min(len(x), max(256, int(4 * fs))))
+    np.testing.assert_allclose(spec.index.to_numpy(), f, rtol=1e-12)
+    np.testing.assert_allclose(spec.to_numpy(), p, rtol=1e-12)
+    # Parseval: the PSD integrates to the variance (Welch's Hann-window bias on this short,
+    # mostly low-frequency record stays within 30 %)
+    assert scipy.integrate.trapezoid(spec.to_numpy(), spec.index.to_numpy()) == pytest.approx(np.var(x), rel=0.3)
 
 
 def test_bad_time_inputs(tmp_path):

@@ -120,8 +120,8 @@ def test_modal_sweep_store_and_exact_values(machine, tmp_path):
     assert list(ds["status"].values) == ["done"] * 6
     assert set(json.loads(ds.attrs["parameters"])) == {"drive.motor_shaft_stiffness", "mass-fraction"}
     for i, case in enumerate(cases):  # each value is the modal analysis of that case's machine
-        f = api.modal(sc.case_machine(machine, case.overrides)).frequencies_hz
-        assert [ds[m].values[i] for m in MODAL] == [f[1], f[8], f[19]]
+        f = own_frequencies(load_machine(overrides=case.overrides))  # the loader's path, not the sweep's
+        np.testing.assert_allclose([ds[m].values[i] for m in MODAL], [f[1], f[8], f[19]], rtol=1e-9)
     grid = sw.as_grid(ds)
     assert grid["freq:2"].shape == (3, 2)
     assert ds["freq:2"].attrs["units"] == "Hz"
@@ -227,23 +227,35 @@ def test_failing_case_from_the_cli(tmp_path):
     assert "1 case(s) failed" in r.stderr
 
 
+def own_frequencies(machine) -> np.ndarray:
+    """Natural frequencies by a direct eigensolution of the machine's matrices (Hz)."""
+    import scipy.linalg
+
+    mats = api.build(machine).matrices
+    return np.sqrt(np.clip(scipy.linalg.eigh(mats.K, mats.M, eigvals_only=True), 0, None)) / (2 * np.pi)
+
+
 def test_time_metrics_match_the_response(machine):
+    """Each metric against its definition applied with numpy to the raw displacement arrays."""
     m = sm.parse_metrics(["rms:center.z", "p2p:split*.z", "radial-rms:center", "summary:ring.radial:rms",
                           "rms:motor1.rz-pinion1.rz", "freq:2"])
     values = se.evaluate_case(machine, m, transient=0.2, seed=5, duration=0.6)
     r = api.simulate(machine, duration=0.6, seed=5)
-    s = r.summary(transient=0.2)
-    assert values["rms:center.z"] == s.loc["center.z", "rms"]
-    assert values["p2p:split*.z"] == max(s.loc[f"split{i}.z", "p2p"] for i in range(1, 5))
-    # radial vibration: RMS of |(x - mean x, y - mean y)| = sqrt(rms_x^2 + rms_y^2)
-    assert values["radial-rms:center"] == pytest.approx(np.hypot(s.loc["center.x", "rms"],
-                                                                 s.loc["center.y", "rms"]), rel=1e-12)
-    assert values["summary:ring.radial:rms"] == pytest.approx(
-        r.body_summary(transient=0.2).loc[("ring", "radial"), "rms"] * 1e-3)
-    twist = r.select("motor1.rz").iloc[:, 0] - r.select("pinion1.rz").iloc[:, 0]
-    twist = twist[twist.index >= 0.2 - 1e-12]
-    assert values["rms:motor1.rz-pinion1.rz"] == pytest.approx(twist.std(ddof=0), rel=1e-9)
-    assert values["freq:2"] == api.modal(machine).frequencies_hz[1]
+    keep = r.time >= r.time[0] + 0.2 - 1e-12
+
+    def col(label):
+        return r.displacement[keep, r.dofs.index(label)]
+
+    assert values["rms:center.z"] == pytest.approx(np.std(col("center.z")), rel=1e-12)
+    assert values["p2p:split*.z"] == pytest.approx(max(np.ptp(col(f"split{i}.z")) for i in range(1, 5)), rel=1e-12)
+    # radial vibration: RMS of |(x - mean x, y - mean y)| = sqrt(var x + var y)
+    assert values["radial-rms:center"] == pytest.approx(np.sqrt(np.var(col("center.x")) + np.var(col("center.y"))),
+                                                        rel=1e-12)
+    assert values["summary:ring.radial:rms"] == pytest.approx(np.std(np.hypot(col("ring.x"), col("ring.y"))),
+                                                              rel=1e-9)
+    assert values["rms:motor1.rz-pinion1.rz"] == pytest.approx(np.std(col("motor1.rz") - col("pinion1.rz")),
+                                                               rel=1e-9)
+    assert values["freq:2"] == pytest.approx(own_frequencies(machine)[1], rel=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------

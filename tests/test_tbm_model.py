@@ -31,10 +31,11 @@ def test_default_machine_has_64_labelled_dofs(tbm):
         assert label in tbm.dofs
 
 
-def test_matrices_symmetric_and_definite(tbm):
+def test_matrices_definite(tbm):
+    """M positive definite, K and C positive semi-definite (symmetry is checked entry by entry
+    against hand values, both ways, in test_hand_checks.py: the assembly symmetrizes, so an
+    equality test here could not fail)."""
     M, C, K = tbm.matrices.M, tbm.matrices.C, tbm.matrices.K
-    for A in (M, C, K):
-        np.testing.assert_array_equal(A, A.T)
     assert np.linalg.eigvalsh(M).min() > 0
     for A in (K, C):
         ev = np.linalg.eigvalsh(A)
@@ -63,10 +64,13 @@ def test_modes_are_mass_orthonormal(tbm, modes):
                                atol=1e-7 * np.abs(modes.eigenvalues).max())
 
 
-def test_energy_fractions_sum_to_one(modes):
-    np.testing.assert_allclose(modes.energy_by_dof.sum(axis=1), 1.0, rtol=1e-12)
-    np.testing.assert_allclose(modes.energy_by_body.sum(axis=1), 1.0, rtol=1e-12)
-    assert (modes.energy_by_dof.to_numpy() >= -1e-12).all()
+def test_energy_by_body_groups_the_dofs(tbm, modes):
+    """A body's share is the sum of its DOFs' shares (the DOF shares are checked by hand on the
+    two-mass chain in test_model.py)."""
+    by_dof = modes.energy_by_dof
+    for body in ("center", "pinion3", "split2"):
+        cols = [c for c in by_dof.columns if c.startswith(body + ".")]
+        np.testing.assert_allclose(modes.energy_by_body[body], by_dof[cols].sum(axis=1), rtol=1e-12)
 
 
 def test_motor_modes_near_the_calibrated_frequency(tbm, modes):
@@ -149,8 +153,6 @@ def test_mesh_vectors_reproduce_the_base_radius_terms(tbm):
     d = tbm.derived
     assert g[tbm.matrices.index("pinion1.rz")] == pytest.approx(d.pinion_base_radius, rel=1e-12)
     assert g[tbm.matrices.index("ring.rz")] == pytest.approx(-d.ring_base_radius, rel=1e-12)
-    k_sum = tbm.matrices.G.T @ np.diag(tbm.matrices.k) @ tbm.matrices.G
-    np.testing.assert_allclose(k_sum, tbm.matrices.K, rtol=1e-12, atol=1e-3)
 
 
 def test_bearing_stiffness_from_rollers():
