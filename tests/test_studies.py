@@ -12,6 +12,7 @@ from tbmdyn.errors import InputError
 from tbmdyn.machine.loader import load_machine
 from tbmdyn.studies import Execution, RunSettings, tables
 from tbmdyn.studies import paper as st
+from tbmdyn.studies import verdicts as vd
 from tbmdyn.studies.cases import case_machine, make_case
 from tbmdyn.studies.evaluate import evaluate_case
 from tbmdyn.studies.optimize import optimize, parse_bounds
@@ -76,7 +77,7 @@ def test_studies_produce_their_files(all_studies):
         assert "<svg" in (out / f"{r.name}.svg").read_text()[:1000]
         assert (r.data["status"] == "done").all(), r.data["error"]
         assert list(r.findings.columns) == ["quantity", "ours", "paper", "verdict", "note"]
-        assert set(r.findings["verdict"]) <= {st.AGREES, st.DIFFERS, st.NOT_SIGNIFICANT, st.NOT_COMPARED}
+        assert set(r.findings["verdict"]) <= {vd.AGREES, vd.DIFFERS, vd.NOT_SIGNIFICANT, vd.NOT_COMPARED}
         assert "n/a" not in " ".join(r.findings["ours"])
         md = (out / f"{r.name}-findings.md").read_text()
         assert "| quantity | ours | paper | verdict |" in md
@@ -179,21 +180,21 @@ def summary_of(values, spread, index):
 def test_an_optimum_near_the_papers_agrees_and_one_far_from_it_differs():
     pct = [40.0, 45.0, 50.0, 55.0, 60.0]
     clear = summary_of([5.0, 4.0, 3.0, 3.5, 4.5], 0.1, pct)  # minimum at 50 %, differences >> spread
-    assert st.verdict_near(50.0, 53.0, 2.5, clear, "m") == st.DIFFERS  # 3 points off, tolerance 2.5
-    assert st.verdict_near(55.0, 53.0, 2.5, clear, "m") == st.AGREES
+    assert vd.verdict_near(50.0, 53.0, 2.5, clear, "m") == vd.DIFFERS  # 3 points off, tolerance 2.5
+    assert vd.verdict_near(55.0, 53.0, 2.5, clear, "m") == vd.AGREES
     noisy = summary_of([5.0, 4.0, 3.0, 3.5, 4.5], 2.0, pct)  # span 2 <= 2 x spread 2: not significant
-    assert st.verdict_near(50.0, 53.0, 2.5, noisy, "m") == st.NOT_SIGNIFICANT
-    assert st.verdict_near(None, 53.0, 2.5, clear, "m") == st.NOT_COMPARED
+    assert vd.verdict_near(50.0, 53.0, 2.5, noisy, "m") == vd.NOT_SIGNIFICANT
+    assert vd.verdict_near(None, 53.0, 2.5, clear, "m") == vd.NOT_COMPARED
 
 
 def test_choices_intervals_and_bounds_compare_by_rule():
     layouts = summary_of([1.0, 2.0, 1.5], 0.01, ["uniform", "symmetric", "uneven"])
-    assert st.verdict_is("uniform", "uniform", layouts, "m") == st.AGREES
-    assert st.verdict_is("uneven", "uniform", layouts, "m") == st.DIFFERS
+    assert vd.verdict_is("uniform", "uniform", layouts, "m") == vd.AGREES
+    assert vd.verdict_is("uneven", "uniform", layouts, "m") == vd.DIFFERS
     speeds = summary_of([1.0, 3.0, 2.0], 0.01, [2.0, 3.5, 5.0])
-    assert st.verdict_in(3.5, (3.0, 4.0), speeds, "m") == st.AGREES
-    assert st.verdict_in(5.0, (3.0, 4.0), speeds, "m") == st.DIFFERS
-    assert st.verdict_at_most(0.03, 0.035) == st.AGREES and st.verdict_at_most(0.04, 0.035) == st.DIFFERS
+    assert vd.verdict_in(3.5, (3.0, 4.0), speeds, "m") == vd.AGREES
+    assert vd.verdict_in(5.0, (3.0, 4.0), speeds, "m") == vd.DIFFERS
+    assert vd.verdict_at_most(0.03, 0.035) == vd.AGREES and vd.verdict_at_most(0.04, 0.035) == vd.DIFFERS
 
 
 def test_the_studies_verdicts_are_computed_from_their_data(all_studies):
@@ -203,9 +204,9 @@ def test_the_studies_verdicts_are_computed_from_their_data(all_studies):
     mass = by_name["mass-ratio"]
     amp = mass.summary["mean"]["p2p:center.z"]
     best = float(amp.idxmin())
-    want = st.verdict_near(best, 53.0, 2.5, mass.summary, "p2p:center.z")
+    want = vd.verdict_near(best, 53.0, 2.5, mass.summary, "p2p:center.z")
     assert mass.findings["verdict"].iloc[0] == want
     layout = by_name["layout"]
     radial = layout.summary["mean"]["radial-rms:center"]
-    assert layout.findings["verdict"].iloc[0] == st.verdict_is(radial.idxmin(), "uniform", layout.summary,
+    assert layout.findings["verdict"].iloc[0] == vd.verdict_is(radial.idxmin(), "uniform", layout.summary,
                                                                "radial-rms:center")
