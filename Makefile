@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: report test lint bench clean
+.PHONY: report test lint bench mutation clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,5 +27,12 @@ bench: $(STAMP)
 	bash benchmarks/setup.sh
 	$(BIN)/python -m benchmarks.run
 
+# Mutation testing of the physics core ([tool.mutmut] in pyproject.toml): not part of `make test`.
+# About 40 min on 2 cores; prints the score and the surviving mutants (`mutmut show NAME` shows one).
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet 'mutmut>=3.2'
+	$(BIN)/mutmut run --max-children 2 || true
+	$(BIN)/python -m benchmarks.mutation_score
+
 clean:
-	rm -rf $(VENV) report build *.egg-info
+	rm -rf $(VENV) report build *.egg-info mutants
