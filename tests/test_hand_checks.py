@@ -98,3 +98,54 @@ def test_default_newmark_is_average_acceleration():
     solver = Machine().solver
     assert (solver.beta, solver.gamma) == (0.25, 0.5)
     assert solver.start == "static"
+
+
+def test_links_couple_the_bodies_they_name(machine, tbm):
+    """Off-diagonal stiffness by hand: a spring between two bodies along a shared axis gives -k
+    there, a spring to ground none (a link that lost one of its bodies shows here)."""
+    ch, ring, shell, prop = machine.cutterhead, machine.ring, machine.shell, machine.propulsion
+    cos_t = math.cos(math.radians(prop.cylinder_angle_deg))
+    for a, b, want in (
+        ("ring.x", "shell.x", -ring.bearing_radial_stiffness),
+        ("center.y", "ring.y", -ch.center_ring_radial_stiffness),
+        ("center.rz", "ring.rz", -ch.center_ring_torsional_stiffness),
+        ("shell.z", "beam.z", -shell.beam_axial_stiffness),
+        ("split1.z", "center.z", -ch.split_axial_stiffness),
+        ("beam.z", "cylinder1.z", -prop.cylinder_stiffness * cos_t),
+        ("cylinder2.z", "gripper2.z", -prop.cylinder_gripper_stiffness * cos_t),
+        ("shell.x", "beam.z", 0.0),
+    ):
+        assert entry(tbm, a, b) == pytest.approx(want, rel=1e-12, abs=1e-6), (a, b)
+    assert entry(tbm, "shell.x", "shell.x") == pytest.approx(
+        ring.bearing_radial_stiffness + shell.ground_radial_stiffness, rel=1e-12)
+    assert entry(tbm, "gripper1.z", "gripper1.z") == pytest.approx(
+        prop.cylinder_gripper_stiffness * cos_t**2 + prop.gripper_rock_stiffness, rel=1e-12)
+    assert entry(tbm, "beam.z", "beam.z") == pytest.approx(
+        shell.beam_axial_stiffness + prop.beam_ground_stiffness + prop.cylinder_count * prop.cylinder_stiffness
+        * cos_t**2, rel=1e-12)
+    names = [link.name for link in tbm.model.links]
+    assert len(set(names)) == len(names) and all(names)  # each link named once: the link tables use them
+    assert {"ring-shell.x", "center-ring.rz", "shell-beam.z", "beam-ground.z", "gripper1-rock.z"} <= set(names)
+
+
+def test_derived_gear_geometry_and_speed_loop_by_hand(machine, tbm):
+    """Pitch and base radii, mesh frequency and pinion speed (Table 4), and the speed loop's gains
+    k = J w_c^2 / N, c = 2 zeta w_c J / N with J the rigid drive inertia referred to a motor."""
+    dr, ring, ch, op = machine.drive, machine.ring, machine.cutterhead, machine.operation
+    d = tbm.derived
+    r_p, r_g = dr.module * dr.pinion_teeth / 2, dr.module * ring.teeth / 2
+    a = math.radians(dr.pressure_angle_deg)
+    assert (d.pinion_pitch_radius, d.ring_pitch_radius) == pytest.approx((r_p, r_g), rel=1e-12)
+    assert (d.pinion_base_radius, d.ring_base_radius) == pytest.approx((r_p * math.cos(a), r_g * math.cos(a)),
+                                                                       rel=1e-12)
+    assert d.mesh_frequency_hz == pytest.approx(ring.teeth * op.speed_rpm / 60, rel=1e-12)
+    assert d.rotation_frequency_hz == pytest.approx(op.speed_rpm / 60, rel=1e-12)
+    assert d.pinion_speed_rpm == pytest.approx(op.speed_rpm * ring.teeth / dr.pinion_teeth, rel=1e-12)
+    ratio = ring.teeth / dr.pinion_teeth
+    head = d.center_inertia_z + d.ring_inertia_z + ch.split_count * ch.split_mass * ch.split_radius**2
+    j = dr.pinion_count * (dr.motor_inertia + d.pinion_inertia) + head / ratio**2
+    w_c = 2 * math.pi * dr.speed_loop_bandwidth_hz
+    assert d.drive_inertia_at_motor == pytest.approx(j, rel=1e-12)
+    assert d.speed_loop_stiffness == pytest.approx(j / dr.pinion_count * w_c**2, rel=1e-12)
+    assert d.speed_loop_damping == pytest.approx(2 * dr.speed_loop_damping_ratio * w_c * j / dr.pinion_count,
+                                                 rel=1e-12)
