@@ -46,3 +46,32 @@ def one_line(exc: BaseException) -> str:
     """An exception as one line, ``Type: message`` (newlines and runs of spaces folded)."""
     msg = " ".join(str(exc).split())
     return f"{exc.__class__.__name__}: {msg}" if msg else exc.__class__.__name__
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: the command line exits 128 + the signal number (130, 143)."""
+
+    def __init__(self, signum: int = 2):
+        self.signum = int(signum)
+        super().__init__(f"interrupted by signal {self.signum}")
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number: 130 for SIGINT, 143 for SIGTERM."""
+        return 128 + self.signum
+
+
+def finite_json(value):
+    """``value`` (dicts, lists, numbers) with every NaN or infinite float replaced by None, so
+    ``json.dumps(..., allow_nan=False)`` writes strict JSON."""
+    import math
+
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_json(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, str | bytes):  # numpy scalars
+        return finite_json(value.item())
+    return value

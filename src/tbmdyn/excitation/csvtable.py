@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tbmdyn.errors import InputError
+from tbmdyn.files import read_input_text
 
 
 @dataclass(frozen=True)
@@ -59,12 +60,7 @@ def read_csv_table(path: str | Path, what: str, *, required: Sequence[str], opti
     rows is not (the caller says what is missing).
     """
     src = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{what} file not found", source=src) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {what} ({exc.__class__.__name__}: {exc})", source=src) from None
+    text = read_input_text(path, f"{what} file")
     expected = ",".join(required) + (f"[,{','.join(optional)}]" if optional else "")
     header: list[str] | None = None
     rows: list[CsvRow] = []

@@ -145,6 +145,10 @@ def _spiral_phases(n: int, arms: int) -> np.ndarray:
     return np.mod(2.0 * np.pi * (j % arms) / arms + 2.0 * np.pi * (j // arms) / rounds, 2.0 * np.pi)
 
 
+MAX_CUTTERS = 2000
+"""Most cutters a layout may have (generated or read); a real cutterhead has fewer than 100."""
+
+
 def default_layout(cutterhead: Cutterhead | None = None, cutters: Cutters | None = None) -> CutterLayout:
     """The generated default layout for ``cutterhead`` and the ``cutters`` parameters."""
     cutterhead = cutterhead or Cutterhead()
@@ -173,6 +177,10 @@ def default_layout(cutterhead: Cutterhead | None = None, cutters: Cutters | None
             f"{s * 1e3:.0f} mm spacing need more than the {head_r:.3f} m radius",
             key="loads.cutters")
     n_f = max(1, round(span / s))
+    if n_c + n_f + n_g > MAX_CUTTERS:
+        raise InputError(f"the default layout would have {n_c + n_f + n_g} cutters, more than {MAX_CUTTERS} "
+                         f"(face_spacing {s:g} m is too small for the {head_r:.3f} m radius: use a larger "
+                         "loads.cutters.face_spacing)", key="loads.cutters.face_spacing")
     r_face = r_inner + span * np.arange(1, n_f + 1) / n_f
 
     radius = np.concatenate([r_center, r_face, r_gauge])
@@ -197,6 +205,8 @@ def read_layout_csv(path: str | Path, cutterhead: Cutterhead | None = None) -> C
     head_r = cutterhead.diameter / 2.0
     table = read_csv_table(path, "cutter layout", required=_REQUIRED, optional=("kind",), lower=True)
     rows: list[tuple[float, float, float, str | None]] = []
+    if len(table.rows) > MAX_CUTTERS:
+        raise table.error(f"lists {len(table.rows)} cutters, more than {MAX_CUTTERS}")
     for row in table.rows:
         r, phase, tilt = (table.number(row, col) for col in _REQUIRED)
         if r < 0:

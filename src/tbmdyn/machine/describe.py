@@ -59,7 +59,7 @@ class ParamRow:
 def _unit_of(field) -> str:
     for meta in field.metadata:
         if isinstance(meta, SIUnit):
-            return meta.unit
+            return {"degree": "deg", "m/hour": "m/h"}.get(meta.unit, meta.unit)
     return ""
 
 

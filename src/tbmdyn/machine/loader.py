@@ -16,6 +16,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from tbmdyn.errors import InputError
+from tbmdyn.files import read_input_text
 from tbmdyn.machine.schema import Machine
 
 BUILTIN = "<built-in machine>"
@@ -118,18 +119,13 @@ def parameter_paths() -> list[str]:
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; unreadable or malformed files raise :class:`InputError`."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", source=str(p)) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, expected a TOML file", source=str(p)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read file ({exc.__class__.__name__}: {exc})", source=str(p)) from None
+    text = read_input_text(p, "machine TOML file")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", source=str(p)) from None
+        raise InputError(f"not valid TOML ({' '.join(str(exc).split())})", source=str(p)) from None
+    except RecursionError:
+        raise InputError("not valid TOML (nested too deeply)", source=str(p)) from None
 
 
 def parse_value(raw: str) -> Any:
@@ -206,7 +202,8 @@ def _as_input_error(exc: ValidationError, source: str, set_paths: Sequence[str],
             loc = [*loc, head.strip()]
             msg = rest.strip()
     elif "input" in err and kind not in ("missing",):
-        msg = f"{msg} (got {err['input']!r})"
+        got = repr(err["input"])
+        msg = f"{msg} (got {got if len(got) <= 80 else got[:77] + '...'})"
     key = _dotted(loc)
     from_set = (source == BUILTIN and bool(set_paths)) or any(
         key == p or key.startswith((p + ".", p + "[")) or (kind == "extra_forbidden" and p.startswith(key + "."))

@@ -16,8 +16,12 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from tbmdyn.machine.fields import (
+    AdvanceRate,
+    Angle,
     Displacement,
     Duration,
+    Elevation,
+    Frequency,
     Inertia,
     Length,
     Mass,
@@ -25,6 +29,7 @@ from tbmdyn.machine.fields import (
     OptionalInertia,
     Power,
     Section,
+    Speed,
     Stiffness,
     Stress,
     TorsionalStiffness,
@@ -34,12 +39,22 @@ from tbmdyn.machine.fields import (
 PAPER_PINION_AZIMUTHS_DEG = [26.0, 52.0, 128.0, 154.0, 206.0, 232.0, 308.0, 334.0]
 
 
+def _distinct_azimuths(key: str, azimuths: list[float]) -> None:
+    """Two bodies at the same azimuth (modulo 360 deg) are refused."""
+    seen: dict[float, float] = {}
+    for a in azimuths:
+        norm = round(a % 360.0, 9) % 360.0
+        if norm in seen:
+            raise ValueError(f"{key}: azimuth {a:g} deg repeats {seen[norm]:g} deg (each body needs its own)")
+        seen[norm] = a
+
+
 class Cutterhead(Section):
     """Cutterhead: a center block and ``split_count`` edge splits (docs/model.md §2, §3)."""
 
     diameter: Length = param(8.53, "[§3.1]", "boring diameter", gt=0)
-    split_count: int = param(4, "[§2.1]", "number of edge splits around the center block", ge=0)
-    split_azimuths_deg: list[float] = param(
+    split_count: int = param(4, "[§2.1]", "number of edge splits around the center block", ge=0, le=64)
+    split_azimuths_deg: list[Angle] = param(
         [90.0, 180.0, 0.0, 270.0], "[§2.1: upper, left, right, lower]",
         "azimuth of each split (deg from +X towards +Y), one per split")
     split_mass: Mass = param(1.74e4, "[T1]", "mass of each split m_i", gt=0)
@@ -71,18 +86,19 @@ class Cutterhead(Section):
             raise ValueError(
                 f"split_azimuths_deg: lists {len(self.split_azimuths_deg)} azimuths but "
                 f"split_count is {self.split_count}")
+        _distinct_azimuths("split_azimuths_deg", self.split_azimuths_deg)
         return self
 
 
 class BearingRollers(Section):
     """Roller geometry of the main bearing; when given, Eqs. 11-16 set its stiffness (docs/model.md §5)."""
 
-    axial_rollers: int = param(2 * 180, "[assumed]", "rollers carrying thrust (both axial rows)", gt=0)
-    radial_rollers: int = param(200, "[assumed]", "rollers in the radial row", gt=0)
+    axial_rollers: int = param(2 * 180, "[assumed]", "rollers carrying thrust (both axial rows)", gt=0, le=100_000)
+    radial_rollers: int = param(200, "[assumed]", "rollers in the radial row", gt=0, le=100_000)
     roller_length: Length = param(0.07, "[assumed]", "effective contact length l_e", gt=0)
     roller_diameter: Length = param(0.07, "[assumed]", "effective roller diameter D_w", gt=0)
-    contact_angle_deg: float = param(90.0, "[§2.3.2]", "contact angle of the axial rows", gt=0, le=90)
-    exponent: float = param(10.0 / 9.0, "[§2.3.2 n = 1.11]", "load-deflection exponent n", gt=1)
+    contact_angle_deg: Angle = param(90.0, "[§2.3.2]", "contact angle of the axial rows", gt=0, le=90)
+    exponent: float = param(10.0 / 9.0, "[§2.3.2 n = 1.11]", "load-deflection exponent n", gt=1, le=10)
     radial_load: OptionalForce = param(
         None, "[derived: g*(cutterhead + ring mass)]",
         "static radial load (omit: weight of the supported mass)", gt=0)
@@ -92,7 +108,7 @@ class Ring(Section):
     """Large ring gear with the rotating main-bearing ring, and the main bearing itself."""
 
     mass: Mass = param(846.0, "[T1 as published; low for a 3.8 m ring]", "ring gear mass m_b", gt=0)
-    teeth: int = param(174, "[T4]", "ring gear teeth Z_g", gt=0)
+    teeth: int = param(174, "[T4]", "ring gear teeth Z_g", gt=0, le=10_000)
     inertia_z: OptionalInertia = param(None, "[derived: m_b*r_g^2]", "ring polar inertia (omit to derive)",
                                        gt=0)
     inertia_xy: OptionalInertia = param(None, "[derived: 1/2*m_b*r_g^2]",
@@ -120,13 +136,13 @@ class Shell(Section):
 class Drive(Section):
     """Pinions, motors, gear mesh and speed control (docs/model.md §3, §4, §7)."""
 
-    pinion_count: int = param(8, "[T2]", "number of pinions (and motors)", ge=1)
-    pinion_azimuths_deg: list[float] = param(
+    pinion_count: int = param(8, "[T2]", "number of pinions (and motors)", ge=1, le=64)
+    pinion_azimuths_deg: list[Angle] = param(
         list(PAPER_PINION_AZIMUTHS_DEG), "[T2: baseline, the paper's 'symmetric' layout]",
         "azimuth of each pinion (deg from +X towards +Y)")
     module: Length = param(0.022, "[T1]", "gear module", gt=0)
-    pinion_teeth: int = param(14, "[T1]", "pinion teeth Z_p", gt=0)
-    pressure_angle_deg: float = param(20.0, "[T1]", "pressure angle", gt=0, lt=45)
+    pinion_teeth: int = param(14, "[T1]", "pinion teeth Z_p", gt=0, le=10_000)
+    pressure_angle_deg: Angle = param(20.0, "[T1]", "pressure angle", gt=0, lt=45)
     ring_gear: Literal["internal", "external"] = param(
         "internal", "[assumed]", "pinions inside (internal) or outside (external) the ring gear")
     line_of_action: Literal["positive", "negative"] = param(
@@ -151,9 +167,9 @@ class Drive(Section):
     motor_shaft_stiffness: TorsionalStiffness = param(
         4.09e6, "[T1; T6 hollow long shaft]", "motor-pinion shaft torsional stiffness", gt=0)
     drive_power: Power = param(3.44e6, "[§3.1]", "installed drive power", gt=0)
-    speed_loop_bandwidth_hz: float = param(0.5, "[assumed: well below the first elastic mode]",
+    speed_loop_bandwidth_hz: Frequency = param(0.5, "[assumed: well below the first elastic mode]",
                                            "speed controller bandwidth", gt=0)
-    speed_loop_damping_ratio: float = param(0.7, "[assumed]", "speed controller damping ratio", gt=0)
+    speed_loop_damping_ratio: float = param(0.7, "[assumed]", "speed controller damping ratio", gt=0, le=100)
 
     @model_validator(mode="after")
     def _azimuths_match_count(self) -> Drive:
@@ -161,6 +177,7 @@ class Drive(Section):
             raise ValueError(
                 f"pinion_azimuths_deg: lists {len(self.pinion_azimuths_deg)} azimuths but "
                 f"pinion_count is {self.pinion_count}")
+        _distinct_azimuths("pinion_azimuths_deg", self.pinion_azimuths_deg)
         return self
 
 
@@ -169,9 +186,9 @@ class Propulsion(Section):
 
     beam_mass: Mass = param(6.52e4, "[T2: 2.17e4 + 2.2e4 + 2.15e4]", "main beam mass m_r", gt=0)
     beam_ground_stiffness: Stiffness = param(5.0e10, "[T2 K_r]", "rear support axial stiffness", gt=0)
-    cylinder_count: int = param(2, "[§2.1]", "propulsion cylinders (each with a gripper shoe)", ge=0)
+    cylinder_count: int = param(2, "[§2.1]", "propulsion cylinders (each with a gripper shoe)", ge=0, le=16)
     cylinder_mass: Mass = param(2.0e3, "[assumed]", "mass of each propulsion cylinder m_j", gt=0)
-    cylinder_angle_deg: float = param(15.0, "[T2]", "cylinder support angle theta", ge=0, lt=90)
+    cylinder_angle_deg: Angle = param(15.0, "[T2]", "cylinder support angle theta", ge=0, lt=90)
     cylinder_stiffness: Stiffness = param(8.0e10, "[T2 K_j; FE check in §2.3.1 gives 4.3e10]",
                                           "beam-cylinder stiffness", gt=0)
     cylinder_gripper_stiffness: Stiffness = param(8.0e10, "[assumed = K_j]", "cylinder-gripper stiffness",
@@ -190,7 +207,7 @@ class Damping(Section):
     shaft_ratio: float = param(0.005, "[§2.3.3.4]", "motor shaft torsional damping ratio", ge=0, lt=1)
     rayleigh_ratio: float = param(0.02, "[assumed]", "Rayleigh: damping ratio at both band edges", ge=0,
                                   lt=1)
-    rayleigh_band_hz: list[float] = param([5.0, 200.0], "[assumed]",
+    rayleigh_band_hz: list[Frequency] = param([5.0, 200.0], "[assumed]",
                                           "Rayleigh: the two frequencies where the ratio is met")
 
     @model_validator(mode="after")
@@ -204,9 +221,9 @@ class Damping(Section):
 class Operation(Section):
     """Operating point and the speed range of the resonance check."""
 
-    speed_rpm: float = param(5.6, "[§3.1 rated]", "cutterhead speed", gt=0)
-    advance_rate_m_per_h: float = param(3.0, "[§3.1]", "advance (penetration) rate", gt=0)
-    speed_range_rpm: list[float] = param([1.0, 7.0], "[§4.2]", "speed range of the Campbell check")
+    speed_rpm: Speed = param(5.6, "[§3.1 rated]", "cutterhead speed", gt=0)
+    advance_rate_m_per_h: AdvanceRate = param(3.0, "[§3.1]", "advance (penetration) rate", gt=0)
+    speed_range_rpm: list[Speed] = param([1.0, 7.0], "[§4.2]", "speed range of the Campbell check")
     resonance_margin: float = param(0.05, "[assumed]",
                                     "relative margin: an order this close to a natural frequency is flagged",
                                     gt=0, lt=1)
@@ -222,10 +239,10 @@ class Operation(Section):
 class Zone(Section):
     """A rock zone of the face: the rock a cutter meets while its elevation is in [bottom, top)."""
 
-    name: str = param("rock", "[user]", "label of the zone")
-    bottom: Length = param(-1e3, "[user]", "lower elevation bound (m, Y from the tunnel axis; may be -inf)",
+    name: str = param("rock", "[user]", "label of the zone", max_length=200)
+    bottom: Elevation = param(-1e3, "[user]", "lower elevation bound (m, Y from the tunnel axis; may be -inf)",
                            allow_inf_nan=True)
-    top: Length = param(1e3, "[user]", "upper elevation bound (m; may be inf)", allow_inf_nan=True)
+    top: Elevation = param(1e3, "[user]", "upper elevation bound (m; may be inf)", allow_inf_nan=True)
     ucs: Stress = param(150e6, "[model §8 check]", "uniaxial compressive strength sigma_c", gt=0)
     uts: Stress = param(12.5e6, "[model §8 check]", "tensile strength sigma_t", gt=0)
 
@@ -246,15 +263,16 @@ def _soft_over_hard() -> list[Zone]:
 class Cutters(Section):
     """Disc cutters: layout and CSM force model inputs (docs/model.md §8)."""
 
-    layout: str = param("default", "[model §8]", "'default' (generated) or a CSV file of radius,phase,tilt")
+    layout: str = param("default", "[model §8]", "'default' (generated) or a CSV file of radius,phase,tilt",
+                       max_length=4096)
     disc_radius: Length = param(0.2159, "[model §8 check: 17-inch]", "disc cutter radius R", gt=0)
     tip_width: Length = param(0.02, "[model §8 check]", "cutter tip width T", gt=0)
     face_spacing: Length = param(0.085, "[model §8]", "radial spacing of face cutters S", gt=0)
     center_cutters: int = param(8, "[lit: Robbins Dahuofang, 8 center cutters]", "cutters of the center",
-                                ge=0)
-    gauge_cutters: int = param(8, "[assumed]", "gauge cutters at the periphery", ge=0)
-    arms: int = param(4, "[assumed]", "spiral arms of the face layout (cutter phasing)", ge=1)
-    gauge_tilt_max_deg: float = param(60.0, "[assumed]", "tilt of the outermost gauge cutter", ge=0,
+                                ge=0, le=1000)
+    gauge_cutters: int = param(8, "[assumed]", "gauge cutters at the periphery", ge=0, le=1000)
+    arms: int = param(4, "[assumed]", "spiral arms of the face layout (cutter phasing)", ge=1, le=100)
+    gauge_tilt_max_deg: Angle = param(60.0, "[assumed]", "tilt of the outermost gauge cutter", ge=0,
                                       lt=90)
     gauge_margin: Length = param(0.02, "[assumed]",
                                  "gap between the outermost gauge cutter's track and the cutterhead radius", ge=0)
@@ -268,11 +286,11 @@ class Cutters(Section):
 class Geology(Section):
     """Face zones and the random fluctuation of cutter forces (docs/model.md §8)."""
 
-    zones: list[Zone] = Field(default_factory=_soft_over_hard, min_length=1,
+    zones: list[Zone] = Field(default_factory=_soft_over_hard, min_length=1, max_length=100,
                               description="rock zones by elevation; default soft (60 MPa) over hard (150 MPa)",
                               json_schema_extra={"provenance": "[assumed: soft-over-hard mixed face]"})
     fluctuation_cov: float = param(0.2, "[assumed; log-normal per lit: CJME 10.1186/s10033-019-0411-1]",
-                                   "coefficient of variation of each cutter's force", ge=0)
+                                   "coefficient of variation of each cutter's force", ge=0, le=10)
     correlation_time: Duration = param(0.05, "[assumed]", "correlation time of the fluctuation", gt=0)
 
 
@@ -280,8 +298,9 @@ class Loads(Section):
     """Cutterhead loads: from cutters in a geology, or a measured series."""
 
     source: Literal["cutters", "series"] = param("cutters", "[model §8]", "where the loads come from")
-    series_file: str = param("", "[user]", "CSV of t,F_L,T_L,M_X,M_Y,F_X,F_Y when source = 'series'")
-    seed: int = param(20250218, "[assumed]", "random seed of the load fluctuation", ge=0)
+    series_file: str = param("", "[user]", "CSV of t,F_L,T_L,M_X,M_Y,F_X,F_Y when source = 'series'",
+                            max_length=4096)
+    seed: int = param(20250218, "[assumed]", "random seed of the load fluctuation", ge=0, lt=2**63)
     cutters: Cutters = Field(default_factory=Cutters)
     geology: Geology = Field(default_factory=Geology)
 
@@ -297,16 +316,16 @@ class Solver(Section):
 
     dt: Duration = param(1e-4, "[assumed]", "time step", gt=0)
     duration: Duration = param(10.0, "[assumed]", "simulated machine time", gt=0)
-    beta: float = param(0.25, "[model §9 average acceleration]", "Newmark beta", gt=0)
-    gamma: float = param(0.5, "[model §9 average acceleration]", "Newmark gamma", gt=0)
+    beta: float = param(0.25, "[model §9 average acceleration]", "Newmark beta", gt=0, le=1)
+    gamma: float = param(0.5, "[model §9 average acceleration]", "Newmark gamma", gt=0, le=1)
     start: Literal["static", "rest"] = param("static", "[model §9]", "initial state")
-    output_every: int = param(10, "[assumed]", "keep every N-th step in the output", ge=1)
+    output_every: int = param(10, "[assumed]", "keep every N-th step in the output", ge=1, le=10**9)
 
 
 class Machine(Section):
     """The whole host system. Sections map one-to-one to tables of the TOML file."""
 
-    name: str = param("paper 8.53 m main-beam TBM", "[§3.1]", "machine label")
+    name: str = param("paper 8.53 m main-beam TBM", "[§3.1]", "machine label", max_length=200)
     cutterhead: Cutterhead = Field(default_factory=Cutterhead)
     ring: Ring = Field(default_factory=Ring)
     shell: Shell = Field(default_factory=Shell)

@@ -38,14 +38,17 @@ from typing import Any
 import numpy as np
 
 from tbmdyn.errors import InputError
+from tbmdyn.files import read_input_text
 from tbmdyn.machine.loader import apply_overrides, machine_data, parameter_paths, parse_value, validate_machine
 from tbmdyn.machine.schema import Machine
 
-__all__ = ["CUTTERHEAD_TOTAL_MASS", "PSEUDO_PARAMETERS", "Case", "PseudoParameter", "build_cases", "case_machine",
+__all__ = ["CUTTERHEAD_TOTAL_MASS", "MAX_CASES", "PSEUDO_PARAMETERS", "Case", "PseudoParameter", "build_cases", "case_machine",
            "case_seed", "check_path", "grid_cases", "make_case", "parse_vary", "read_cases_csv", "toml_value"]
 
 CUTTERHEAD_TOTAL_MASS = 64_000.0
 """kg, the cutterhead of paper Table 5 (center block + four splits)."""
+MAX_CASES = 100_000
+"""Most cases one sweep takes (a grid, a cases file, or their product)."""
 VARY = "vary"
 """What a bad ``vary`` text's error names (the CLI shows ``--vary``)."""
 
@@ -159,6 +162,9 @@ def parse_vary(text: str) -> tuple[str, list[Any]]:
             raise InputError(f"range N must be an integer, got {pieces[2].strip()!r}", source=VARY, key=path)
         if num < 1:
             raise InputError(f"empty grid: N = {num} values", source=VARY, key=path)
+        if num > MAX_CASES:
+            raise InputError(f"N = {num} values, more than the {MAX_CASES} cases a sweep takes (use a smaller N)",
+                             source=VARY, key=path)
         if num == 1 and start != stop:
             raise InputError("a range of N = 1 needs START = STOP", source=VARY, key=path)
         values = np.linspace(float(start), float(stop), num)
@@ -168,10 +174,14 @@ def parse_vary(text: str) -> tuple[str, list[Any]]:
             out = [float(v) for v in values]
     else:
         items = [p.strip() for p in _split_top(raw, ",")]
+        if len(items) > MAX_CASES:
+            raise InputError(f"{len(items)} values, more than the {MAX_CASES} cases a sweep takes", source=VARY,
+                             key=path)
         if any(not p for p in items):
             raise InputError(f"empty value in {raw!r}", source=VARY, key=path)
         out = [parse_value(p) for p in items]
-    canon = [toml_value(v) for v in out]
+    canon = [repr(float(v)) if isinstance(v, int | float) and not isinstance(v, bool) else toml_value(v)
+             for v in out]
     if len(set(canon)) != len(canon):
         dup = next(c for c in canon if canon.count(c) > 1)
         raise InputError(f"value {dup} is listed twice", source=VARY, key=path)
@@ -213,34 +223,45 @@ def grid_cases(varies: Sequence[tuple[str, Sequence[Any]]], base: Machine) -> li
         check_path(name)
         if len(varies[i][1]) == 0:
             raise InputError("empty grid: no values", source=VARY, key=name)
+    _check_count(math.prod(len(v) for _, v in varies))
     return [make_case(list(zip(names, combo, strict=True)), base)
             for combo in itertools.product(*(v for _, v in varies))]
 
 
+def _check_count(n: int) -> None:
+    if n > MAX_CASES:
+        raise InputError(f"the grid has {n} cases, more than the {MAX_CASES} a sweep takes (vary fewer values, "
+                         "or split the sweep into several stores)", source=VARY)
+
+
 def read_cases_csv(path: str | Path) -> tuple[list[str], list[list[Any]]]:
     """Columns (parameter paths) and rows of values of a ``--cases`` CSV file."""
+    header, numbered = _read_cases_rows(path)
+    return header, [values for _, values in numbered]
+
+
+def _read_cases_rows(path: str | Path) -> tuple[list[str], list[tuple[int, list[Any]]]]:
+    """Columns and ``(line number, values)`` rows of a cases CSV file."""
     p = Path(path)
-    try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
-    except FileNotFoundError:
-        raise InputError("file not found", source=str(p), key="cases") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read ({exc.__class__.__name__})", source=str(p), key="cases") from None
+    text = read_input_text(p, "cases CSV file", key="cases")
+    rows = [(n, r) for n, r in enumerate(csv.reader(text.splitlines()), start=1) if any(c.strip() for c in r)]
     if not rows:
         raise InputError("empty file: no header and no cases", source=str(p), key="cases")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in rows[0][1]]
     if any(not h for h in header) or len(set(header)) != len(header):
         raise InputError("the header needs one distinct parameter path per column", source=str(p))
     for h in header:
         check_path(h, str(p))
     if len(rows) == 1:
         raise InputError("empty grid: the file lists no cases", source=str(p), key="cases")
+    if len(rows) - 1 > MAX_CASES:
+        raise InputError(f"lists {len(rows) - 1} cases, more than the {MAX_CASES} a sweep takes (split it into "
+                         "several stores)", source=str(p), key="cases")
     values = []
-    for i, row in enumerate(rows[1:], start=2):
+    for i, row in rows[1:]:
         if len(row) != len(header):
-            raise InputError(f"line {i} has {len(row)} cells, the header {len(header)}", source=str(p))
-        values.append([parse_value(c) for c in row])
+            raise InputError(f"has {len(row)} cells, the header {len(header)}", source=str(p), key=f"line {i}")
+        values.append((i, [parse_value(c) for c in row]))
     return header, values
 
 
@@ -275,13 +296,19 @@ def build_cases(base: Machine, vary: Sequence[str] = (), cases_file: str | Path 
     grid = grid_cases(varies, base) if varies else [Case((), ())]
     if cases_file is None:
         return grid
-    header, rows = read_cases_csv(cases_file)
+    header, rows = _read_cases_rows(cases_file)
     clash = set(header) & {p for p, _ in varies}
     if clash:
         raise InputError("is both in the cases file and in vary", source=VARY, key=sorted(clash)[0])
+    _check_count(len(rows) * len(grid))
     out = []
-    for row in rows:
-        listed = make_case(list(zip(header, row, strict=True)), base)
+    for lineno, row in rows:
+        try:
+            listed = make_case(list(zip(header, row, strict=True)), base)
+            case_machine(base, listed.overrides)
+        except InputError as exc:  # blame the file and its line, not vary
+            key = f"line {lineno}" + (f": {exc.key}" if exc.key else "")
+            raise InputError(exc.reason, source=str(cases_file), key=key) from None
         for g in grid:
             out.append(make_case([*listed.coords, *g.coords], base))
     keys = [c.key for c in out]
