@@ -1,23 +1,57 @@
 """The ``tbmdyn`` command line (docs/formats.md). Every command takes ``-c FILE`` and ``--set``.
 
-Exit status: 0 success, 2 bad input (one line naming file, key and reason), 1 internal failure.
+Exit status: 0 success, 2 bad input (one line naming file, key and reason; usage errors too),
+1 internal failure (one line), 130/143 interrupted by SIGINT/SIGTERM (one line, old outputs intact).
+User text (names, paths, values) is printed literally: the consoles interpret no markup.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
+import math
 import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
+import click
 import typer
+from typer.core import TyperGroup
 
-from tbmdyn.errors import InputError, check_seed
+from tbmdyn.errors import InputError, check_seed, finite_json
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+_STATE = {"main": False}
+"""``main``: running as the ``tbmdyn`` program (an interrupt then ends the process at once)."""
+
+
+class _OneLineGroup(TyperGroup):
+    """Usage errors (unknown option, bad value, missing option) as one line and exit 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.NoArgsIsHelpError as exc:
+            sys.stdout.write(exc.ctx.get_help() + "\n")
+            rv = 2
+        except click.exceptions.UsageError as exc:
+            where = f" (see {exc.ctx.command_path} --help)" if exc.ctx is not None else ""
+            sys.stderr.write(f"tbmdyn: error: {' '.join(exc.format_message().split())}{where}\n")
+            rv = 2
+        except click.exceptions.Abort as exc:  # an interrupt outside a command (while parsing)
+            sys.stderr.write("tbmdyn: error: interrupted\n")
+            rv = getattr(exc.__cause__ or exc.__context__, "exit_code", 130)
+        except click.exceptions.ClickException as exc:
+            sys.stderr.write(f"tbmdyn: error: {' '.join(exc.format_message().split())}\n")
+            rv = exc.exit_code
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, cls=_OneLineGroup,
                   help="Coupled vibration of a hard-rock TBM host system.")
 
 
@@ -47,12 +81,13 @@ FLAGS = {
     "metrics": "--metric", "vary": "--vary", "cases": "--cases", "replicates": "--replicates",
     "parameter": "--parameter", "bounds": "--bounds", "repeats": "--repeats", "refits": "--refits",
     "maxiter": "--maxiter", "xatol": "--xatol", "export": "--export", "output_every": "--output-every",
-    "output_rate": "--output-rate", "summary_json": "--summary-json",
+    "output_rate": "--output-rate", "summary_json": "--summary-json", "solver.duration": "--duration",
 }
 """Library parameter names (in :class:`InputError` source and key) -> the flags that set them."""
 HINTS = {
     "write another store, or overwrite this one": "use another --output, or --overwrite",
     "keep every N-th step, N >=": "use --output-every N with N >=",
+    "keep every N-th step, N <=": "use --output-every N with N <=",
 }
 """Library hints -> their command-line wording."""
 
@@ -82,9 +117,21 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
             raise
         except InputError as exc:
             _fail(cli_message(exc), 2)
-        except KeyboardInterrupt:
-            _fail("interrupted", 130)
+        except KeyboardInterrupt as exc:
+            code = getattr(exc, "exit_code", 130)
+            sys.stderr.write("tbmdyn: error: interrupted\n")
+            if _STATE["main"]:  # the outputs are settled (old ones intact): end now, wait for no thread
+                with contextlib.suppress(Exception):
+                    sys.stdout.flush()
+                    sys.stderr.flush()
+                os._exit(code)
+            raise typer.Exit(code) from None
         except Exception as exc:
+            from tbmdyn.files import disk_full
+
+            if disk_full(exc):
+                _fail("disk full: no space left on the output's file system (free some space or write "
+                      "elsewhere); earlier outputs are unchanged", 2)
             if os.environ.get("TBMDYN_DEBUG"):
                 raise
             _fail(f"internal error: {exc.__class__.__name__}: {exc} (set TBMDYN_DEBUG=1 for a "
@@ -105,7 +152,12 @@ def _console(stderr: bool = False):
 
     stream = sys.stderr if stderr else sys.stdout
     width = None if stream.isatty() else 140
-    return Console(stderr=stderr, highlight=False, soft_wrap=False, width=width)
+    return Console(stderr=stderr, highlight=False, markup=False, emoji=False, soft_wrap=False, width=width)
+
+
+def _dumps(doc: Any) -> str:
+    """Strict JSON: NaN and infinities become null."""
+    return json.dumps(finite_json(doc), indent=1, allow_nan=False)
 
 
 @app.command()
@@ -134,16 +186,15 @@ def params(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     if as_json:
         sys.stdout.write(parameters_json(machine) + "\n")
         return
-    from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
 
-    table = Table(title=f"Parameters of {escape(machine.name)}  (bold: assumptions, not from the paper)")
+    table = Table(title=f"Parameters of {machine.name}  (bold: assumptions, not from the paper)")
     for col in ("parameter", "value", "unit", "provenance"):
         table.add_column(col, overflow="fold")
     for row in parameter_rows(machine):
         value = f"{row.value:.6g}" if isinstance(row.value, float) else str(row.value)
-        prov = escape(row.provenance)
-        table.add_row(row.path, escape(value), row.unit, f"[bold]{prov}[/bold]" if row.flagged else prov)
+        table.add_row(row.path, value, row.unit, Text(row.provenance, style="bold" if row.flagged else ""))
     _console().print(table)
 
 
@@ -159,7 +210,7 @@ def modal(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fals
         raise InputError(f"must be >= 0, got {n}", key="-n")
     report = api.modal(_machine(config, set_))
     if as_json:
-        sys.stdout.write(json.dumps(report.to_json_dict(n), indent=1) + "\n")
+        sys.stdout.write(_dumps(report.to_json_dict(n)) + "\n")
         return
     _print_modal(report, 20 if n is None else n)
 
@@ -195,8 +246,10 @@ def _print_modal(report, n: int) -> None:
                       f"{c.frequency_hz:7.2f} Hz  (avoid {c.band_rpm[0]:.2f}-{c.band_rpm[1]:.2f})")
     warn = camp.operating_point_warnings()
     if warn:
-        console.print(f"[bold]Warning[/bold]: the operating speed {camp.operating_speed_rpm:g} rpm is "
-                      "inside an avoidance band.")
+        from rich.text import Text
+
+        console.print(Text.assemble(("Warning", "bold"), f": the operating speed {camp.operating_speed_rpm:g} rpm "
+                                    "is inside an avoidance band."))
     else:
         console.print(f"The operating speed {camp.operating_speed_rpm:g} rpm is clear of all bands.")
 
@@ -246,7 +299,7 @@ def static(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     if as_json:
         doc = {"dofs": list(result.dofs), "displacement": [float(v) for v in result.displacement],
                "motor_torque_nm": result.motor_torque, "residual": result.residual}
-        sys.stdout.write(json.dumps(doc, indent=1) + "\n")
+        sys.stdout.write(_dumps(doc) + "\n")
         return
     from rich.table import Table
 
@@ -276,12 +329,17 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
              summary_json: Annotated[Path | None, typer.Option(help="write the summary as JSON")] = None) -> None:
     """Newmark time response through the machine's loads; prints a per-body summary."""
     from tbmdyn import api
-    from tbmdyn.files import check_output_file
+    from tbmdyn.files import check_free_space, check_output_file, same_file
 
     machine = _machine(config, set_)
     check_seed(seed)
-    if transient is not None and not transient >= 0:
+    for name, value in (("duration", duration), ("dt", dt)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError(f"must be a positive number of seconds, got {value:g}", key=name)
+    if transient is not None and not (math.isfinite(transient) and transient >= 0):
         raise InputError(f"must be >= 0, got {transient:g}", key="transient")
+    if output_every is not None and not output_every >= 1:
+        raise InputError(f"must be >= 1, got {output_every}", key="output_every")
     dt_used = machine.solver.dt if dt is None else dt
     if output_rate is not None:
         if not output_rate > 0:
@@ -294,7 +352,21 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
     check_output_file(output)
     if summary_json is not None:
         check_output_file(summary_json, key="summary_json")
+        if same_file(summary_json, output):
+            raise InputError("is the same file as --output: give the summary its own file name",
+                             source=str(summary_json), key="summary_json")
+    duration_used = machine.solver.duration if duration is None else duration
+    every = machine.solver.output_every if output_every is None else output_every
+    n_steps = round(duration_used / dt_used)
+    if n_steps // every + 1 < 2:
+        raise InputError(f"keeps only 1 sample of the {n_steps} steps: keep every N-th step, N <= "
+                         f"{max(1, n_steps)}", key="output_every")
+    if transient is not None and not transient < duration_used:
+        raise InputError(f"the transient {transient:g} s must be shorter than the duration {duration_used:g} s",
+                         key="transient")
     tbm = api.build(machine)
+    n_out = n_steps // every + 1
+    check_free_space(output, n_out * (len(tbm.dofs) * (3 if save_forces else 2) + 7) * 8)
     with _Progress("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
                               save_forces=save_forces, force_dt=force_dt, on_progress=advance)
@@ -308,7 +380,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
                "rows": [{"body": b, "component": c, **{k: (v if isinstance(v, str) else float(v))
                                                        for k, v in row.items()}}
                         for (b, c), row in table.iterrows()]}
-        write_text_atomic(summary_json, json.dumps(doc, indent=1) + "\n", key="summary_json")
+        write_text_atomic(summary_json, _dumps(doc) + "\n", key="summary_json")
     _print_summary(table, result, output)
 
 
@@ -360,7 +432,8 @@ JobsOpt = Annotated[int | None, typer.Option("--jobs", "-j", help="local worker 
                                              "cores; 1: in this process)")]
 WorkersOpt = Annotated[int | None, typer.Option("--workers", help="start a local Dask cluster of N workers")]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="use the Dask cluster at this address "
-                                                  "(or scheduler JSON file)")]
+                                                  "(or scheduler JSON file); a cluster you trust only: its "
+                                                  "results are unpickled")]
 TransientOpt = Annotated[float | None, typer.Option("--transient", help="machine time skipped before the "
                                                     "steady window, s (default 1)")]
 DurationOpt = Annotated[float | None, typer.Option("--duration", help="machine time per case, s")]
@@ -396,6 +469,12 @@ def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a 
     result = run_sweep(machine, case_list, metrics, output, run=run, execution=execution, seed_mode=seed_mode,
                        overwrite=overwrite)
     _print_sweep(result)
+    statuses = result.frame()["status"]
+    if result.computed and not (statuses == "done").any():
+        first = result.frame()["error"][statuses == "failed"]
+        reason = first.iloc[0] if len(first) else "no case finished"
+        all_input = result.input_failed == result.failed == result.computed
+        _fail(f"every case failed, e.g. {reason}", 2 if all_input else 1)
 
 
 def _print_sweep(result, max_rows: int = 40) -> None:
@@ -481,7 +560,7 @@ def optimize(parameter: Annotated[str, typer.Option("--parameter", help="machine
                           transient=transient, seed=seed), execution=Execution(jobs=jobs), maximize=maximize,
                           xatol=xatol, maxiter=maxiter, repeats=repeats, refits=refits)
     if as_json:
-        sys.stdout.write(json.dumps(result.to_dict(), indent=1) + "\n")
+        sys.stdout.write(_dumps(result.to_dict()) + "\n")
         return
     console = _console()
     for line in result.lines():
@@ -515,7 +594,11 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
 
 
 def main() -> None:
-    """Entry point of the ``tbmdyn`` script."""
+    """Entry point of the ``tbmdyn`` script: SIGINT/SIGTERM end a command with 130/143, one line."""
+    from tbmdyn.files import install_signal_handlers
+
+    _STATE["main"] = True
+    install_signal_handlers()
     app()
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -37,6 +38,9 @@ STEPS_PER_MESH_PERIOD = 20
 """The coarsest step accepted without ``force_dt``: 20 steps per mesh period resolve the
 rectangular stiffness wave's switching (its shortest plateau is (2 - contact ratio) periods)."""
 
+IN_MEMORY_NETCDF_BYTES = 256 * 1024**2
+"""A NetCDF file up to this size is built in memory and written in one go (a full disk is then a
+clean error, never a crash inside HDF5); larger ones are written by HDF5 after a free-space check."""
 MAX_OUTPUT_BYTES = 4 * 1024**3
 """Largest output kept in memory; beyond it, decimate with ``output_every``."""
 
@@ -241,14 +245,35 @@ class ResponseResult:
         Written with h5netcdf directly: the same file xarray writes, without paying xarray's
         import and duck-array detection (about a second) in every ``tbmdyn simulate``.
         """
+        import io
+
+        from tbmdyn.files import atomic_path, check_free_space, deferred_signals
+
+        size = self.netcdf_bytes()
+        check_free_space(path, size)
+        with atomic_path(path) as tmp, deferred_signals():
+            if size <= IN_MEMORY_NETCDF_BYTES:  # built in memory, then one plain write: a full disk is an OSError
+                buffer = io.BytesIO()
+                self._write_netcdf(buffer)
+                with open(tmp, "wb") as fh:
+                    fh.write(buffer.getbuffer())
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            else:
+                self._write_netcdf(tmp)
+
+    def netcdf_bytes(self) -> int:
+        """About the size of the NetCDF file :meth:`to_netcdf` writes, bytes."""
+        arrays = 3 if self.force is not None else 2
+        return int(len(self.time) * (len(self.dofs) * arrays + len(LOAD_NAMES) + 1) * 8 + 64 * 1024)
+
+    def _write_netcdf(self, target) -> None:
         import h5netcdf
         import h5py
 
-        from tbmdyn.files import atomic_path
-
         rows = max(1, min(len(self.time), 4096))
         n = len(self.dofs)
-        with atomic_path(path) as tmp, h5netcdf.File(tmp, "w") as f:
+        with h5netcdf.File(target, "w") as f:
             f.dimensions = {"time": len(self.time), "dof": n, "load": len(LOAD_NAMES)}
             for name, values, units in (("time", self.time, "s"),):
                 var = f.create_variable(name, (name,), data=values)
@@ -445,6 +470,19 @@ class _Prefetched:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+def check_output_size(n_dofs: int, duration: float, dt: float, output_every: int, save_forces: bool = False) -> None:
+    """Refuse a run whose output would exceed :data:`MAX_OUTPUT_BYTES` (before any work)."""
+    n_steps = round(duration / dt)
+    n_out = n_steps // output_every + 1
+    arrays = 3 if save_forces else 2
+    need = n_out * n_dofs * 8 * arrays
+    if need > MAX_OUTPUT_BYTES:
+        raise InputError(f"the output would take {need / 1024**3:.1f} GiB "
+                         f"(limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): keep every N-th step, "
+                         f"N >= {math.ceil(need / MAX_OUTPUT_BYTES) * output_every}",
+                         key="output_every")
+
+
 def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int | None, output_every: int,
               save_forces: bool, force_dt: bool, on_progress: Callable[[int, int], None] | None,
               chunk_steps: int) -> list[ResponseResult]:
@@ -459,14 +497,8 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
         raise InputError("must be >= 1", key="output_every")
     n_steps = round(duration / dt)
     n = len(tbms[0].dofs)
+    check_output_size(n, duration, dt, output_every, save_forces)
     n_out = n_steps // output_every + 1
-    arrays = 3 if save_forces else 2
-    need = n_out * n * 8 * arrays
-    if need > MAX_OUTPUT_BYTES:
-        raise InputError(f"the output would take {need / 1024**3:.1f} GiB "
-                         f"(limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): keep every N-th step, "
-                         f"N >= {math.ceil(need / MAX_OUTPUT_BYTES) * output_every}",
-                         key="output_every")
     tbms = [_with_seed(t, seed) for t in tbms]
     loads = make_loads(tbms[0].machine)
     mean_loads = loads.mean_loads()

@@ -64,7 +64,7 @@ def _to_si(unit: str, optional: bool, band: tuple[float, float] | None = None, f
     return convert
 
 
-def quantity(unit: str, band: tuple[float, float] | None | str = "default", finite: bool = True) -> Any:
+def quantity(unit: str, band: tuple[float, float] | str | None = "default", finite: bool = True) -> Any:
     """A float field stored in ``unit``; accepts a bare number or a string with a unit, within the
     quantity's plausibility band (:data:`BANDS`; ``finite=False`` also lets infinities through)."""
     use = BANDS.get(unit) if band == "default" else band

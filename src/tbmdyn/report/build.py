@@ -12,6 +12,7 @@ The report takes the results as the API returns them: :func:`tbmdyn.api.modal` (
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import math
@@ -19,13 +20,14 @@ import os
 import shutil
 import sys
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from tbmdyn import __version__, api
-from tbmdyn.analysis.response import ResponseResult
+from tbmdyn.analysis.response import ResponseResult, check_output_size
 from tbmdyn.errors import InputError
+from tbmdyn.files import check_interrupt
 from tbmdyn.machine.describe import commented_toml
 from tbmdyn.machine.schema import Machine
 from tbmdyn.report.export import EXPORT_FORMATS, export_mat
@@ -58,6 +60,18 @@ class ReportResult:
     def size_bytes(self) -> int:
         """Total size of the report's files, bytes."""
         return sum(p.stat().st_size for p in self.directory.rglob("*") if p.is_file())
+
+
+def _checked(stages: Stages) -> Stages:
+    """``stages`` that, after each stage, raise an interrupt that C code (a figure) swallowed."""
+
+    @contextlib.contextmanager
+    def stage(name: str) -> Iterator[None]:
+        with stages(name):
+            yield
+        check_interrupt()
+
+    return stage
 
 
 def run_simulation(machine: Machine, duration: float, warnings: list[str]) -> tuple[ResponseResult | None, str]:
@@ -122,7 +136,7 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     ('index.html', 'ok')
     """
     t_start = _time.perf_counter()
-    stage = progress or NullStages()
+    stage = _checked(progress or NullStages())
     export = tuple(dict.fromkeys(e.lower() for e in export))
     for fmt in export:
         if fmt not in EXPORT_FORMATS:
@@ -135,6 +149,10 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         machine = api.load_machine(machine, overrides)
     source = source or "<built-in machine>"
     duration = float(duration if duration is not None else machine.solver.duration)
+    try:
+        check_output_size(len(api.build(machine).dofs), duration, machine.solver.dt, machine.solver.output_every)
+    except InputError as exc:
+        raise InputError(f"{exc.reason.partition(':')[0]}: use a shorter duration", key="duration") from None
     target = check_target(out_dir)
     staging = staging_dir(target)
     warnings: list[str] = []

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from tbmdyn.files import deferred_signals
 from tbmdyn.style import save_figure
 
 __all__ = ["CSS", "SECTION_IDS", "SELFCHECK", "Page", "escape", "fmt", "frame_table", "html_table", "render_page",
@@ -120,7 +121,8 @@ class Page:
     def figure(self, fig: Figure, stem: str, caption: str, alt: str, data: Sequence[str] = ()) -> str:
         """Save ``fig`` as ``figures/STEM.svg`` and ``.png``; the ``<figure>`` showing it, linking ``data``."""
         t0 = time.perf_counter()
-        save_figure(fig, self.root / "figures", stem)
+        with deferred_signals():  # an interrupt inside matplotlib's C code would be swallowed: raise it after
+            save_figure(fig, self.root / "figures", stem)
         self.figure_time += time.perf_counter() - t0
         width, height = (round(v * 96) for v in fig.get_size_inches())
         links = [f'<a href="figures/{stem}.svg">SVG</a>', f'<a href="figures/{stem}.png">PNG</a>']

@@ -1,8 +1,9 @@
 """The report folder: check the target, write into a staging folder beside it, swap into place.
 
-Everything is written into a temporary sibling directory ``.DIR.<random>.partial`` which is
+Everything is written into a temporary sibling directory ``.DIR.<pid>.<random>.partial`` which is
 renamed to ``DIR`` only when complete (an earlier report there is moved aside first and deleted
-after). An interrupted run leaves the earlier report untouched and no half-written one. ``DIR``
+after). An interrupted run leaves the earlier report untouched and no half-written one; the
+folders of a killed run (its process gone) are removed by the next run on the same target. ``DIR``
 must be new, empty, or an earlier tbmdyn report (it carries :data:`REPORT_MARKER`): a report
 never deletes a folder it did not write.
 
@@ -17,6 +18,7 @@ import tempfile
 from pathlib import Path
 
 from tbmdyn.errors import InputError
+from tbmdyn.files import check_interrupt, deferred_signals, remove_stale, temp_prefix
 
 __all__ = ["REPORT_MARKER", "check_target", "staging_dir", "swap_into_place"]
 
@@ -54,8 +56,10 @@ def check_target(out_dir: str | Path) -> Path:
 
 def staging_dir(target: Path) -> Path:
     """A new, empty ``.NAME.<random>.partial`` folder beside ``target`` (mode as a mkdir would)."""
+    remove_stale(target, ".partial")  # left by a killed run
+    remove_stale(target, ".old")
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial",
+        tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=".partial",
                                     dir=target.parent))
     except OSError as exc:
         raise InputError(f"cannot write here ({exc.strerror or exc})", source=str(target),
@@ -68,10 +72,16 @@ def staging_dir(target: Path) -> Path:
 
 def swap_into_place(staging: Path, target: Path) -> None:
     """Rename the finished ``staging`` folder to ``target`` (an earlier report moved aside)."""
+    check_interrupt()
+    with deferred_signals():
+        _swap(staging, target)
+
+
+def _swap(staging: Path, target: Path) -> None:
     if not target.exists():
         os.rename(staging, target)
         return
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
+    old = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=".old", dir=target.parent))
     os.rmdir(old)
     os.rename(target, old)
     try:

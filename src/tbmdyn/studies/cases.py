@@ -42,7 +42,8 @@ from tbmdyn.files import read_input_text
 from tbmdyn.machine.loader import apply_overrides, machine_data, parameter_paths, parse_value, validate_machine
 from tbmdyn.machine.schema import Machine
 
-__all__ = ["CUTTERHEAD_TOTAL_MASS", "MAX_CASES", "PSEUDO_PARAMETERS", "Case", "PseudoParameter", "build_cases", "case_machine",
+__all__ = ["CUTTERHEAD_TOTAL_MASS", "MAX_CASES", "PSEUDO_PARAMETERS",
+           "Case", "PseudoParameter", "build_cases", "case_machine",
            "case_seed", "check_path", "grid_cases", "make_case", "parse_vary", "read_cases_csv", "toml_value"]
 
 CUTTERHEAD_TOTAL_MASS = 64_000.0

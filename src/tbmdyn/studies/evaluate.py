@@ -21,6 +21,7 @@ import numpy as np
 from tbmdyn import api
 from tbmdyn.analysis.response import load_signature, simulate_models
 from tbmdyn.errors import InputError, one_line
+from tbmdyn.files import provided_files
 from tbmdyn.machine.schema import Machine
 from tbmdyn.studies.cases import case_machine
 from tbmdyn.studies.metrics import CaseError, Metric, metrics_from_response, parse_metric, parse_metrics
@@ -98,15 +99,17 @@ def run_case_task(payload: dict[str, Any]) -> dict[str, Any]:
     out = {"index": payload["index"], "key": payload["key"], "status": "failed", "values": {},
            "error": "", "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
-        machine = case_machine(payload["base"], payload["overrides"])
-        evaluator = payload.get("evaluator") or evaluate_case
-        metrics = parse_metrics(payload["metrics"])
-        values = evaluator(machine, metrics, transient=payload["transient"], seed=payload["seed"],
-                           duration=payload["duration"], dt=payload["dt"])
+        with provided_files(payload.get("files") or {}):
+            machine = case_machine(payload["base"], payload["overrides"])
+            evaluator = payload.get("evaluator") or evaluate_case
+            metrics = parse_metrics(payload["metrics"])
+            values = evaluator(machine, metrics, transient=payload["transient"], seed=payload["seed"],
+                               duration=payload["duration"], dt=payload["dt"])
         out["values"] = {m.text: float(values[m.text]) for m in metrics}
         out["status"] = "done"
     except InputError as exc:
         out["error"] = exc.message
+        out["kind"] = "input"
     except CaseError as exc:
         out["error"] = " ".join(str(exc).split())
     except Exception as exc:  # recorded per case, the sweep goes on

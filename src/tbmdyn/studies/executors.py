@@ -8,6 +8,7 @@ returns its failures as results); a task that a Dask cluster could not run at al
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -39,8 +40,11 @@ def exit_with_parent(parent_pid: int) -> None:
     A pool worker blocked on its task queue would otherwise live on as an orphan. Linux:
     ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; everywhere: a thread that checks the parent's pid.
     """
+    import signal
     import threading
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep process's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -90,11 +94,24 @@ def iter_processes(task: Task, payloads: Sequence[Payload], jobs: int) -> Iterat
                     raise RuntimeError("a worker process died; the finished cases are stored, run the same "
                                        "command again to resume") from None
         except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)  # interrupted: do not wait for cases in flight
+            _stop(pool)  # interrupted: do not wait for cases in flight
             raise
         pool.shutdown(wait=True)  # every case is back: the workers exit now, before the caller goes on
 
     return results()
+
+
+def _stop(pool) -> None:
+    """Shut ``pool`` down at once: cancel the queued cases, end the workers running one."""
+    import multiprocessing
+
+    pool.shutdown(wait=False, cancel_futures=True)
+    for child in multiprocessing.active_children():
+        child.terminate()
+    for child in multiprocessing.active_children():
+        child.join(timeout=2)
+        if child.is_alive():
+            child.kill()
 
 
 def process_map(fn: Callable[..., Any], args: Sequence[tuple[Any, ...]], jobs: int) -> list[Any]:
@@ -105,49 +122,122 @@ def process_map(fn: Callable[..., Any], args: Sequence[tuple[Any, ...]], jobs: i
         return [f.result() for f in [pool.submit(fn, *a) for a in args]]
 
 
+DASK_TIMEOUT_ENV = "TBMDYN_DASK_TIMEOUT"
+"""Seconds a Dask cluster may have no worker (never started, or all lost) before the sweep ends
+with one line (default :data:`DASK_TIMEOUT`); also the connection timeout."""
+DASK_TIMEOUT = 60.0
+
+
+def _dask_timeout() -> float:
+    try:
+        value = float(os.environ.get(DASK_TIMEOUT_ENV, "") or DASK_TIMEOUT)
+    except ValueError:
+        return DASK_TIMEOUT
+    return value if value > 0 else DASK_TIMEOUT
+
+
+def _quiet_dask_logs() -> None:
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio", "bokeh"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def _connect(scheduler: str, timeout: float):
+    """A client of the cluster at ``scheduler`` (address or scheduler JSON file); bad -> InputError."""
+    from distributed import Client
+
+    try:
+        if Path(scheduler).is_file():
+            return Client(scheduler_file=scheduler, timeout=f"{timeout}s")
+        if Path(scheduler).suffix.lower() == ".json" or ("://" not in scheduler and ":" not in scheduler):
+            raise InputError("is neither a scheduler file nor an address (tcp://HOST:PORT)", key="scheduler")
+        return Client(scheduler, timeout=f"{timeout}s")
+    except InputError as exc:
+        raise InputError(exc.reason, source=scheduler, key="scheduler") from None
+    except Exception as exc:  # bad JSON, unreachable host, malformed address
+        raise InputError(f"cannot reach the Dask scheduler ({one_line(exc)[:160]})", source=scheduler,
+                         key="scheduler") from None
+
+
+def _close(client, cluster) -> None:
+    for thing in (client, cluster):
+        if thing is None:
+            continue
+        with contextlib.suppress(BaseException):  # a scheduler already gone: nothing left to close
+            thing.close(timeout=5)
+
+
 def iter_dask(task: Task, payloads: Sequence[Payload], *, scheduler: str | None, workers: int | None,
               key: Callable[[Payload], str], on_error: Callable[[Payload, BaseException], Any]) -> Iterator[Any]:
     """Submit every payload to a Dask cluster (an existing one at ``scheduler``, else a local one
-    of ``workers`` processes); results as they finish. ``key`` names each task."""
+    of ``workers`` processes); results as they finish. ``key`` names each task.
+
+    A cluster without a worker for :func:`_dask_timeout` seconds (it never started one, or lost
+    them all) or that lost its scheduler ends the iteration with a one-line RuntimeError; the
+    results already yielded are the caller's. Results are unpickled: use a trusted cluster only."""
     import logging
 
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import LocalCluster
 
+    _quiet_dask_logs()
+    timeout = _dask_timeout()
     cluster = None
     if scheduler:
-        if Path(scheduler).is_file():
-            client = Client(scheduler_file=scheduler, timeout="20s")
-        else:
-            try:
-                client = Client(scheduler, timeout="20s")
-            except OSError as exc:
-                raise InputError(f"cannot reach the Dask scheduler ({one_line(exc)})", source="scheduler",
-                                 key=scheduler) from None
+        client = _connect(scheduler, timeout)
     else:
+        from distributed import Client
+
         cluster = LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
         client = Client(cluster)
     try:
-        futures = [client.submit(task, p, key=key(p), pure=False) for p in payloads]
+        futures = {client.submit(task, p, key=key(p), pure=False): p for p in payloads}
     except BaseException:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        _close(client, cluster)
         raise
 
     def results() -> Iterator[Any]:
+        from distributed import wait
+
+        pending = set(futures)
+        idle_since = time.monotonic()
         try:
-            for fut in as_completed(futures):
+            while pending:
                 try:
-                    yield fut.result()
-                except Exception as exc:  # e.g. a task whose workers kept dying
-                    yield on_error(payloads[futures.index(fut)], exc)
+                    done, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                except Exception as exc:
+                    raise RuntimeError(f"lost the Dask scheduler ({one_line(exc)[:120]}); the finished cases "
+                                       "are stored, run the same command again to resume") from None
+                for fut in done:
+                    try:
+                        yield fut.result()
+                    except Exception as exc:  # e.g. a task whose workers kept dying
+                        yield on_error(futures[fut], exc)
+                if done:
+                    idle_since = time.monotonic()
+                    continue
+                try:
+                    n_workers = len(client.scheduler_info().get("workers", {}))
+                except Exception as exc:
+                    raise RuntimeError(f"lost the Dask scheduler ({one_line(exc)[:120]}); the finished cases "
+                                       "are stored, run the same command again to resume") from None
+                if client.status in ("closed", "closing") or client.scheduler_comm is None:
+                    raise RuntimeError("lost the Dask scheduler; the finished cases are stored, run the same "
+                                       "command again to resume")
+                if n_workers:
+                    idle_since = time.monotonic()
+                elif time.monotonic() - idle_since > timeout:
+                    raise RuntimeError(f"the Dask cluster has had no worker for {timeout:g} s; the finished "
+                                       f"cases are stored, run the same command again to resume (timeout: "
+                                       f"{DASK_TIMEOUT_ENV})")
         finally:
             for fut in futures:
-                fut.cancel()
-            client.close()
-            if cluster is not None:
-                cluster.close()
+                with contextlib.suppress(BaseException):
+                    fut.cancel()
+            _close(client, cluster)
 
     return results()
 

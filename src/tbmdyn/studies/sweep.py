@@ -23,6 +23,7 @@ afresh).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -34,7 +35,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from tbmdyn import __version__, api
 from tbmdyn.errors import InputError, one_line
-from tbmdyn.files import ensure_writable_dir
+from tbmdyn.files import ensure_writable_dir, provided_files, read_input_text
 from tbmdyn.machine.describe import commented_toml
 from tbmdyn.machine.loader import machine_data
 from tbmdyn.machine.schema import Machine
@@ -73,6 +74,8 @@ class SweepResult:
         Wall time of this run, s.
     executor : str
         Where the cases ran, in words.
+    input_failed : int
+        Of the failed cases, those that failed on bad input (a machine that cannot be built).
     """
 
     store: Path
@@ -82,6 +85,7 @@ class SweepResult:
     failed: int
     elapsed_s: float
     executor: str
+    input_failed: int = 0
 
     @property
     def metrics(self) -> list[str]:
@@ -130,15 +134,34 @@ def _check_store_path(store: Path) -> None:
 
 
 def _case_seeds(base: dict[str, Any], base_seed: int, cases: Sequence[Case], seed_mode: SeedMode,
-                run: RunSettings, timed: bool) -> list[int]:
-    """Each case's seed, validating every case's machine (and its window) before any work."""
+                run: RunSettings, timed: bool, files: dict[str, str]) -> list[int]:
+    """Each case's seed, validating every case's machine (and its window) before any work; the
+    content of the CSV files the cases read goes into ``files`` (carried by each task)."""
     seeds = []
+    seen: dict[str, str] = {}
     for c in cases:
         m_case = case_machine(base, c.overrides)
         seeds.append(int(m_case.loads.seed) if seed_mode == "common" else case_seed(base_seed, c))
         if timed:
             run.check_window(m_case.solver.duration)
+        ident = json.dumps(machine_data(m_case), sort_keys=True, default=str)
+        if ident in seen:
+            raise InputError(f"cases '{seen[ident]}' and '{c.key}' give the same machine (a value is listed "
+                             "twice)", key="cases")
+        seen[ident] = c.key
+        for name in _input_files(m_case):
+            files.setdefault(name, read_input_text(name, "input file"))
     return seeds
+
+
+def _input_files(machine: Machine) -> list[str]:
+    """The CSV inputs a machine reads (its layout, its load series), as named in the machine."""
+    out = []
+    if machine.loads.cutters.layout != "default":
+        out.append(machine.loads.cutters.layout)
+    if machine.loads.source == "series" and machine.loads.series_file:
+        out.append(machine.loads.series_file)
+    return out
 
 
 def _resume(table: StoreTable, store: Path, settings: dict[str, Any], cases: Sequence[Case],
@@ -150,6 +173,17 @@ def _resume(table: StoreTable, store: Path, settings: dict[str, Any], cases: Seq
     if differ:
         raise InputError(f"was written by a sweep with other settings ({', '.join(differ)}); write another "
                          "store, or overwrite this one", source=str(store), key="store")
+    old_keys = [str(k) for k in old["case_key"].values]
+    new_keys = [c.key for c in cases]
+    if old_keys != new_keys:
+        lost = len(set(old_keys) - set(new_keys))
+        added = len(set(new_keys) - set(old_keys))
+        what = (f"{lost} of its {len(old_keys)} cases are not asked now" if lost else
+                f"{added} new cases" if added else "the same cases in another order")
+        if lost and added:
+            what += f", {added} are new"
+        raise InputError(f"holds a different case list ({what}); a store keeps the cases it was made with: "
+                         "write another store, or overwrite this one", source=str(store), key="store")
     table.attrs["runs"] = int(old.attrs.get("runs", 0)) + 1
     done = {str(k): i for i, k in enumerate(old["case_key"].values) if str(old["status"].values[i]) == "done"}
     skipped = 0
@@ -254,8 +288,10 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
         machine.loads.seed = int(run.seed)
     base = machine_data(machine)
     base_seed = int(machine.loads.seed)
-    seeds = _case_seeds(base, base_seed, cases, seed_mode, run, timed)
-    check_metrics(metrics, api.build(machine).dofs)
+    files: dict[str, str] = {}
+    seeds = _case_seeds(base, base_seed, cases, seed_mode, run, timed, files)
+    with provided_files(files):
+        check_metrics(metrics, api.build(machine).dofs)
 
     ev_name = "" if evaluator is None else f"{evaluator.__module__}.{evaluator.__qualname__}"
     settings = {"metrics": [m.text for m in metrics], "seed": base_seed, "seed_mode": seed_mode,
@@ -269,22 +305,27 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
     table = StoreTable(list(cases), metrics, seeds, attrs)
 
     ensure_writable_dir(store.parent if str(store.parent) else Path("."), key="store")
+    shown, store = store, Path(os.path.realpath(store))  # a symlink: write its target, keep the link
     with store_lock(store):
         skipped = _resume(table, store, settings, cases, metrics) if store.exists() and not overwrite else 0
         run_id = int(table.attrs["runs"])
         table.write(store)
         todo = [i for i, s in enumerate(table.status) if s != "done"]
+        used = {i: set(_input_files(case_machine(base, cases[i].overrides))) if files else set() for i in todo}
         payloads = [{"index": i, "key": cases[i].key, "base": base, "overrides": list(cases[i].overrides),
                      "metrics": [m.text for m in metrics], "transient": run.transient_s, "seed": seeds[i],
-                     "duration": run.duration, "dt": run.dt, "evaluator": evaluator}
+                     "duration": run.duration, "dt": run.dt, "evaluator": evaluator,
+                     "files": {k: v for k, v in files.items() if k in used[i]}}
                     for i in todo]
         n_jobs = execution.processes(len(todo))
         executor = execution.describe(len(todo))
         results = _results(payloads, execution, n_jobs)
+        if not hasattr(results, "close"):
+            results = (r for r in results)
         exit_after = int(os.environ.get(EXIT_AFTER_ENV, "0") or 0)
-        computed = failed = 0
+        computed = failed = input_failed = 0
         bar, task = _progress(execution.progress, len(cases), skipped, description)
-        with bar:
+        with bar, contextlib.closing(results):
             for res in results:
                 i = res["index"]
                 table.status[i] = res["status"]
@@ -297,8 +338,9 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
                 table.write(store)
                 computed += 1
                 failed += res["status"] != "done"
+                input_failed += res.get("kind") == "input"
                 bar.update(task, advance=1, failed=failed)
                 if exit_after and computed >= exit_after:
                     os._exit(3)
-    return SweepResult(store=store, dataset=table.dataset(), computed=computed, skipped=skipped, failed=failed,
-                       elapsed_s=time.perf_counter() - t_start, executor=executor)
+    return SweepResult(store=shown, dataset=table.dataset(), computed=computed, skipped=skipped, failed=failed,
+                       elapsed_s=time.perf_counter() - t_start, executor=executor, input_failed=input_failed)
