@@ -28,7 +28,8 @@ if TYPE_CHECKING:  # the analyses are imported where used: `tbmdyn simulate` nee
     from tbmdyn.analysis.response import ResponseResult
     from tbmdyn.analysis.static import StaticResult
 
-__all__ = ["ModalReport", "build", "load_machine", "mean_load_vector", "modal", "simulate", "static"]
+__all__ = ["ModalReport", "build", "check_simulation", "load_machine",
+           "mean_load_vector", "modal", "simulate", "static"]
 
 
 def build(machine: Machine) -> TBMModel:
@@ -177,6 +178,36 @@ def static(machine: Machine | TBMModel, load: np.ndarray | None = None) -> Stati
     f = mean_load_vector(tbm) if load is None else np.asarray(load, float)
     return static_deflection(tbm.matrices, f, rigid_modes=tbm.rigid_rotation_shape()[:, None],
                              drive_dofs=motor_dofs(tbm.dofs))
+
+
+def check_simulation(tbm: TBMModel, *, duration: float | None = None, dt: float | None = None,
+                     output_every: int | None = None, transient: float | None = None,
+                     save_forces: bool = False) -> int:
+    """Check the options of :func:`simulate` (and a summary's ``transient``) before any work; the
+    number of output samples. Errors name the option (``duration``, ``transient``, ...)."""
+    from tbmdyn.analysis.response import check_output_size
+
+    solver = tbm.machine.solver
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"must be a finite positive number of seconds, got {duration:g}", key="duration")
+    if transient is not None and not (math.isfinite(transient) and transient >= 0):
+        raise InputError(f"must be >= 0, got {transient:g}", key="transient")
+    if output_every is not None and not output_every >= 1:
+        raise InputError(f"must be >= 1, got {output_every}", key="output_every")
+    dt_used = solver.dt if dt is None else dt
+    if not (math.isfinite(dt_used) and dt_used > 0):
+        raise InputError(f"dt must be > 0, got {dt_used:g}", key="solver.dt")
+    duration_used = solver.duration if duration is None else duration
+    every = solver.output_every if output_every is None else output_every
+    n_steps = round(duration_used / dt_used)
+    if n_steps // every + 1 < 2:
+        raise InputError(f"keeps only 1 sample of the {n_steps} steps: keep every N-th step, N <= "
+                         f"{max(1, n_steps)}", key="output_every")
+    if transient is not None and not transient < duration_used:
+        raise InputError(f"the transient {transient:g} s must be shorter than the duration {duration_used:g} s",
+                         key="transient")
+    check_output_size(len(tbm.dofs), duration_used, dt_used, every, save_forces)
+    return n_steps // every + 1
 
 
 def simulate(machine: Machine | TBMModel, *, duration: float | None = None, dt: float | None = None,

@@ -10,14 +10,12 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
-import math
 import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
-import click
 import typer
 from typer.core import TyperGroup
 
@@ -31,21 +29,28 @@ class _OneLineGroup(TyperGroup):
     """Usage errors (unknown option, bad value, missing option) as one line and exit 2."""
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        from tbmdyn.files import clear_interrupt
+
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click.exceptions.NoArgsIsHelpError as exc:
-            sys.stdout.write(exc.ctx.get_help() + "\n")
-            rv = 2
-        except click.exceptions.UsageError as exc:
-            where = f" (see {exc.ctx.command_path} --help)" if exc.ctx is not None else ""
-            sys.stderr.write(f"tbmdyn: error: {' '.join(exc.format_message().split())}{where}\n")
-            rv = 2
-        except click.exceptions.Abort as exc:  # an interrupt outside a command (while parsing)
-            sys.stderr.write("tbmdyn: error: interrupted\n")
-            rv = getattr(exc.__cause__ or exc.__context__, "exit_code", 130)
-        except click.exceptions.ClickException as exc:
-            sys.stderr.write(f"tbmdyn: error: {' '.join(exc.format_message().split())}\n")
-            rv = exc.exit_code
+        except Exception as exc:  # typer's (vendored) click exceptions: known by their interface
+            name = type(exc).__name__
+            if name == "NoArgsIsHelpError":
+                sys.stdout.write(exc.ctx.get_help() + "\n")
+                rv = 2
+            elif name == "Abort":
+                sys.stderr.write("tbmdyn: error: interrupted\n")
+                rv = 130
+            elif hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+                ctx = getattr(exc, "ctx", None)
+                where = f" (see {ctx.command_path} --help)" if ctx is not None else ""
+                sys.stderr.write(f"tbmdyn: error: {' '.join(exc.format_message().split())}{where}\n")
+                rv = exc.exit_code
+            else:
+                raise
+        signum = clear_interrupt()
+        if rv == 130 and signum:  # interrupted while parsing: typer says 130 for any signal
+            rv = 128 + signum
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -118,6 +123,9 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
         except InputError as exc:
             _fail(cli_message(exc), 2)
         except KeyboardInterrupt as exc:
+            from tbmdyn.files import clear_interrupt
+
+            clear_interrupt()
             code = getattr(exc, "exit_code", 130)
             sys.stderr.write("tbmdyn: error: interrupted\n")
             if _STATE["main"]:  # the outputs are settled (old ones intact): end now, wait for no thread
@@ -333,13 +341,6 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
 
     machine = _machine(config, set_)
     check_seed(seed)
-    for name, value in (("duration", duration), ("dt", dt)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise InputError(f"must be a positive number of seconds, got {value:g}", key=name)
-    if transient is not None and not (math.isfinite(transient) and transient >= 0):
-        raise InputError(f"must be >= 0, got {transient:g}", key="transient")
-    if output_every is not None and not output_every >= 1:
-        raise InputError(f"must be >= 1, got {output_every}", key="output_every")
     dt_used = machine.solver.dt if dt is None else dt
     if output_rate is not None:
         if not output_rate > 0:
@@ -355,17 +356,9 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
         if same_file(summary_json, output):
             raise InputError("is the same file as --output: give the summary its own file name",
                              source=str(summary_json), key="summary_json")
-    duration_used = machine.solver.duration if duration is None else duration
-    every = machine.solver.output_every if output_every is None else output_every
-    n_steps = round(duration_used / dt_used)
-    if n_steps // every + 1 < 2:
-        raise InputError(f"keeps only 1 sample of the {n_steps} steps: keep every N-th step, N <= "
-                         f"{max(1, n_steps)}", key="output_every")
-    if transient is not None and not transient < duration_used:
-        raise InputError(f"the transient {transient:g} s must be shorter than the duration {duration_used:g} s",
-                         key="transient")
     tbm = api.build(machine)
-    n_out = n_steps // every + 1
+    n_out = api.check_simulation(tbm, duration=duration, dt=dt, output_every=output_every, transient=transient,
+                                 save_forces=save_forces)
     check_free_space(output, n_out * (len(tbm.dofs) * (3 if save_forces else 2) + 7) * 8)
     with _Progress("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,

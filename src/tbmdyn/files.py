@@ -64,6 +64,13 @@ def check_interrupt() -> None:
         _raise_interrupt(int(signum))
 
 
+def clear_interrupt() -> int | None:
+    """Forget a pending interrupt (it has been handled); the signal number it had, if any."""
+    signum = _SIGNALS["pending"]
+    _SIGNALS["pending"] = None
+    return signum
+
+
 @contextlib.contextmanager
 def deferred_signals() -> Iterator[None]:
     """Hold SIGINT/SIGTERM back while the block runs; raise them when it ends."""

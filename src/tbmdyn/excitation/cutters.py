@@ -50,7 +50,7 @@ import pandas as pd
 
 from tbmdyn.errors import InputError
 from tbmdyn.excitation.csvtable import read_csv_table
-from tbmdyn.machine.schema import Cutterhead, Cutters
+from tbmdyn.machine.schema import MAX_CUTTERS, Cutterhead, Cutters
 
 KINDS = ("center", "face", "gauge")
 
@@ -143,10 +143,6 @@ def _spiral_phases(n: int, arms: int) -> np.ndarray:
     j = np.arange(n)
     rounds = max(1, math.ceil(n / arms))
     return np.mod(2.0 * np.pi * (j % arms) / arms + 2.0 * np.pi * (j // arms) / rounds, 2.0 * np.pi)
-
-
-MAX_CUTTERS = 2000
-"""Most cutters a layout may have (generated or read); a real cutterhead has fewer than 100."""
 
 
 def default_layout(cutterhead: Cutterhead | None = None, cutters: Cutters | None = None) -> CutterLayout:

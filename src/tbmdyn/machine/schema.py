@@ -36,6 +36,8 @@ from tbmdyn.machine.fields import (
     param,
 )
 
+MAX_CUTTERS = 2000
+"""Most cutters of a layout (generated or read); a real cutterhead has fewer than 100."""
 PAPER_PINION_AZIMUTHS_DEG = [26.0, 52.0, 128.0, 154.0, 206.0, 232.0, 308.0, 334.0]
 
 
@@ -335,3 +337,13 @@ class Machine(Section):
     operation: Operation = Field(default_factory=Operation)
     loads: Loads = Field(default_factory=Loads)
     solver: Solver = Field(default_factory=Solver)
+
+    @model_validator(mode="after")
+    def _cutters_bounded(self) -> Machine:
+        c = self.loads.cutters
+        if c.layout == "default":
+            n = c.center_cutters + c.gauge_cutters + self.cutterhead.diameter / 2.0 / c.face_spacing
+            if n > MAX_CUTTERS:
+                raise ValueError(f"loads: the default layout would have about {n:.3g} cutters, more than "
+                                 f"{MAX_CUTTERS}: use a larger loads.cutters.face_spacing (now {c.face_spacing:g} m)")
+        return self

@@ -90,6 +90,8 @@ def parse_quantity(value: object, si_unit: str) -> float:
             f"missing unit in {value!r}: write e.g. '{text} {si_unit}', or a bare number for {si_unit}"
         )
     m = _VALUE.match(text)
+    if m is None and re.match(r"^[-+]?(inf|infinity|nan)\b", text, re.IGNORECASE):
+        raise UnitError(f"{value!r} is not a finite number")
     if m is None:
         raise UnitError(f"cannot read {value!r} as a number and a unit (e.g. '17.4 t'; arithmetic is not "
                         "evaluated)")
