@@ -86,7 +86,7 @@ FLAGS = {
     "metrics": "--metric", "vary": "--vary", "cases": "--cases", "replicates": "--replicates",
     "parameter": "--parameter", "bounds": "--bounds", "repeats": "--repeats", "refits": "--refits",
     "maxiter": "--maxiter", "xatol": "--xatol", "export": "--export", "output_every": "--output-every",
-    "output_rate": "--output-rate", "summary_json": "--summary-json", "solver.duration": "--duration",
+    "output_rate": "--output-rate", "summary_json": "--summary-json",
 }
 """Library parameter names (in :class:`InputError` source and key) -> the flags that set them."""
 HINTS = {
