@@ -592,7 +592,12 @@ def main() -> None:
 
     _STATE["main"] = True
     install_signal_handlers()
-    app()
+    try:
+        app()
+    except KeyboardInterrupt as exc:  # outside a command (typer turns most into exit 130 itself)
+        sys.stderr.write("tbmdyn: error: interrupted\n")
+        sys.stderr.flush()
+        os._exit(getattr(exc, "exit_code", 130))
 
 
 if __name__ == "__main__":

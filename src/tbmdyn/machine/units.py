@@ -77,8 +77,8 @@ def parse_quantity(value: object, si_unit: str) -> float:
     if isinstance(value, bool):
         raise UnitError(f"expected a number or a value with a unit (e.g. '1 {si_unit}'), got {value!r}")
     if isinstance(value, int):
-        if abs(value) > 1e300:
-            raise UnitError(f"{value:.3e} is out of range")
+        if abs(value) > 10**300:
+            raise UnitError(f"{str(value)[:12]}... ({len(str(abs(value)))} digits) is out of range")
         return float(value)
     if isinstance(value, float):
         return value

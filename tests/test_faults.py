@@ -1,0 +1,312 @@
+"""Fault injection (issue 13): kills at random instants, lost Dask workers and scheduler, a full
+disk, concurrent sweeps. Rerun with ``pytest tests/test_faults.py``; each kill's seed is in its test id
+(``seed=N`` gives the signal's delay through ``random.Random(N)``).
+
+After every fault: the target is the old one, absent, or a complete new one; no finished sweep case
+is lost; the command exits with one line (130 SIGINT, 143 SIGTERM, 0 if it finished first) and no
+traceback; no process of the run is left (each run is its own process group).
+"""
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5netcdf
+import pytest
+import xarray as xr
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "TBMDYN_DASK_TIMEOUT": "6"}
+EXPECT = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGKILL: -9}
+SIM = ["simulate", "--duration", "3", "--output-every", "1", "--transient", "0.5"]
+SIM_SAMPLES = 30001
+SWEEP = ["sweep", "--vary", "operation.speed_rpm=3:6:6", "--metric", "rms:center.z", "--duration", "0.5",
+         "--transient", "0.1"]
+
+
+def start(args, cwd, **kw):
+    return subprocess.Popen([sys.executable, "-m", "tbmdyn", *map(str, args)], cwd=cwd, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
+
+
+def finish(proc, timeout=120):
+    """Wait for ``proc`` (a hang fails the test); then no process of its group may be left."""
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("the command hung")
+    deadline = time.monotonic() + 10
+    while True:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        if time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail("a process of the run was left behind")
+        time.sleep(0.2)
+    return proc.returncode, out, err
+
+
+def kill_after(proc, sig, delay):
+    time.sleep(delay)
+    if proc.poll() is None:
+        os.kill(proc.pid, sig)
+
+
+def check_exit(rc, err, sig):
+    assert rc in (0, EXPECT[sig]), (rc, err)
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    if sig != signal.SIGKILL:
+        assert len(err.strip().splitlines()) <= 1, err
+        if rc != 0:
+            assert err.strip() == "tbmdyn: error: interrupted", err
+
+
+def temp_files(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith(".") and not p.name.endswith(".lock"))
+
+
+KILLS = [(signal.SIGINT, 1), (signal.SIGTERM, 2), (signal.SIGINT, 3), (signal.SIGKILL, 4), (signal.SIGTERM, 5)]
+
+
+@pytest.fixture(scope="module")
+def old_nc(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("old")
+    proc = start([*SIM[:1], "-o", folder / "old.nc", "--duration", "0.2", "--transient", "0.1"], folder)
+    assert finish(proc)[0] == 0
+    return (folder / "old.nc").read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "seed"), KILLS, ids=[f"{s.name}-seed={n}" for s, n in KILLS])
+def test_kill_simulate_at_a_random_instant(tmp_path, old_nc, sig, seed):
+    out = tmp_path / "r.nc"
+    out.write_bytes(old_nc)
+    proc = start([*SIM, "-o", out], tmp_path)
+    kill_after(proc, sig, random.Random(seed).uniform(0.3, 6.0))
+    rc, _, err = finish(proc)
+    check_exit(rc, err, sig)
+    if out.read_bytes() != old_nc:  # else: the old file, intact
+        with h5netcdf.File(out, "r") as f:
+            assert f.dimensions["time"].size == SIM_SAMPLES
+    if sig != signal.SIGKILL:
+        assert temp_files(tmp_path) == []
+    else:  # a killed run's temporary file is removed by the next run on the same target
+        proc = start(["simulate", "-o", out, "--duration", "0.2", "--transient", "0.1"], tmp_path)
+        assert finish(proc)[0] == 0
+        assert temp_files(tmp_path) == []
+
+
+def store_cases(store: Path) -> dict[str, tuple[str, float, int]]:
+    if not store.exists():
+        return {}
+    ds = xr.load_dataset(store, engine="scipy")
+    return {str(k): (str(s), float(v), int(r)) for k, s, v, r in
+            zip(ds["case_key"].values, ds["status"].values, ds["rms:center.z"].values, ds["run"].values, strict=True)}
+
+
+SWEEP_KILLS = [(signal.SIGINT, 11, "-j2"), (signal.SIGKILL, 12, "-j2"), (signal.SIGTERM, 13, "dask")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "seed", "where"), SWEEP_KILLS,
+                         ids=[f"{s.name}-seed={n}-{w}" for s, n, w in SWEEP_KILLS])
+def test_kill_sweep_at_random_instants_loses_no_finished_case(tmp_path, sig, seed, where):
+    store = tmp_path / "s.nc"
+    execution = ["-j", "2"] if where == "-j2" else ["--workers", "2"]
+    rng = random.Random(seed)
+    finished: dict[str, tuple[str, float, int]] = {}
+    for _ in range(2):  # two kills at random instants, then a run to the end
+        proc = start([*SWEEP, "-o", store, *execution], tmp_path)
+        kill_after(proc, sig, rng.uniform(1.0, 9.0))
+        rc, _, err = finish(proc)
+        check_exit(rc, err, sig)
+        now = store_cases(store)
+        for key, (status, value, run) in finished.items():
+            if status == "done":
+                assert now[key] == (status, value, run), key  # kept, not recomputed
+        finished = now
+    proc = start([*SWEEP, "-o", store, "-j", "2"], tmp_path)
+    rc, _, err = finish(proc)
+    assert rc == 0, err
+    final = store_cases(store)
+    assert all(s == "done" for s, _, _ in final.values()) and len(final) == 6
+    for key, (status, value, run) in finished.items():
+        if status == "done":
+            assert final[key] == (status, value, run)
+    assert temp_files(tmp_path) == []
+
+
+REPORT_KILLS = [(signal.SIGINT, 21), (signal.SIGTERM, 22), (signal.SIGKILL, 23)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "seed"), REPORT_KILLS, ids=[f"{s.name}-seed={n}" for s, n in REPORT_KILLS])
+def test_kill_report_at_a_random_instant(tmp_path, sig, seed):
+    rep = tmp_path / "rep"
+    rep.mkdir()  # an earlier report: the marker and its page
+    (rep / ".tbmdyn-report").write_text("{}\n")
+    (rep / "index.html").write_text("old report")
+    proc = start(["report", "-o", rep, "--duration", "0.3"], tmp_path)
+    kill_after(proc, sig, random.Random(seed).uniform(1.0, 12.0))
+    rc, _, err = finish(proc, timeout=180)
+    check_exit(rc, err, sig)
+    if (rep / "index.html").read_text(encoding="utf-8") != "old report":
+        assert rc == 0 and (rep / "figures").is_dir()
+    else:
+        assert sorted(p.name for p in rep.iterdir()) == [".tbmdyn-report", "index.html"]
+    if sig != signal.SIGKILL:
+        assert temp_files(tmp_path) == []
+    else:  # the next run removes the killed run's staging folder (and is itself interrupted)
+        proc = start(["report", "-o", rep, "--duration", "0.3"], tmp_path)
+        kill_after(proc, signal.SIGINT, 2.0)
+        finish(proc, timeout=180)
+        assert temp_files(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_concurrent_sweeps_on_one_store(tmp_path):
+    store = tmp_path / "s.nc"
+    (tmp_path / "link.nc").symlink_to(store)
+    first = start([*SWEEP, "-o", store, "-j", "1", "--duration", "8"], tmp_path)
+    assert wait_for(store.exists, 60)  # the first holds the lock now (it wrote the store, it is integrating)
+    second = start([*SWEEP, "-o", tmp_path / "link.nc", "-j", "1", "--duration", "8"], tmp_path)
+    rc2, _, err2 = finish(second)
+    rc1, _, err1 = finish(first)
+    assert rc1 == 0, err1
+    assert rc2 == 2 and "another sweep is writing this store" in err2 and len(err2.strip().splitlines()) == 1
+    assert (tmp_path / "link.nc").is_symlink()
+    assert all(s == "done" for s, _, _ in store_cases(store).values())
+
+
+# --- Dask: workers and scheduler lost, task content, timeouts -------------------------------
+
+def dask_cli(*args, cwd, **kw):
+    dask = Path(sys.executable).with_name("dask")
+    return subprocess.Popen([str(dask), *map(str, args)], cwd=cwd, env=ENV, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True, **kw)
+
+
+def wait_for(predicate, timeout=60.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.3)
+    return False
+
+
+def stop(*procs):
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_dask_cluster_faults(tmp_path):
+    if not shutil.which("dask", path=str(Path(sys.executable).parent)):
+        pytest.skip("the dask command is not installed")
+    work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
+    work.mkdir()
+    elsewhere.mkdir()
+    (work / "layout.csv").write_text(  # a relative CSV input: the worker runs in another folder
+        "radius_m,phase_deg,tilt_deg\n" + "".join(f"{0.3 + 0.1 * i},{37 * i % 360},0\n" for i in range(36)))
+    sched_file = tmp_path / "scheduler.json"
+    scheduler = dask_cli("scheduler", "--scheduler-file", sched_file, "--no-dashboard", "--port", "0",
+                         cwd=elsewhere)
+    worker = None
+    try:
+        assert wait_for(sched_file.exists), "the scheduler did not start"
+        # a cluster that never starts work (no worker): one line, exit 1, within the timeout
+        proc = start([*SWEEP, "-o", work / "none.nc", "--scheduler", sched_file], work)
+        rc, _, err = finish(proc, timeout=90)
+        assert rc == 1 and "no worker" in err and len(err.strip().splitlines()) == 1, err
+        worker = dask_cli("worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
+                          "--no-dashboard", cwd=elsewhere)
+        # CSV content carried in each task: every case done although the worker cannot see layout.csv
+        proc = start([*SWEEP, "-o", work / "a.nc", "--scheduler", sched_file, "--set",
+                      "loads.cutters.layout=layout.csv"], work)
+        rc, _, err = finish(proc, timeout=120)
+        assert rc == 0, err
+        assert all(s == "done" for s, _, _ in store_cases(work / "a.nc").values())
+        # every worker lost mid-sweep: one line, exit 1, the finished cases kept
+        store = work / "b.nc"
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170"], work)
+        assert wait_for(lambda: any(s == "done" for s, _, _ in store_cases(store).values()), 90)
+        stop(worker)
+        rc, _, err = finish(proc, timeout=90)
+        assert rc == 1 and "no worker" in err and len(err.strip().splitlines()) == 1, err
+        done = {k: v for k, v in store_cases(store).items() if v[0] == "done"}
+        assert done
+        # the scheduler lost mid-sweep: one line, exit 1, the finished cases kept
+        worker = dask_cli("worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
+                          "--no-dashboard", cwd=elsewhere)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170"], work)
+        assert wait_for(lambda: len([v for v in store_cases(store).values() if v[0] == "done"]) > len(done), 90)
+        stop(scheduler)
+        rc, _, err = finish(proc, timeout=90)
+        assert rc == 1 and "Dask scheduler" in err and len(err.strip().splitlines()) == 1, err
+        after = store_cases(store)
+        assert all(after[k] == v for k, v in done.items())
+    finally:
+        stop(*(p for p in (worker, scheduler) if p is not None))
+
+
+# --- a full disk ----------------------------------------------------------------------------
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    mnt = tmp_path / "tmpfs"
+    mnt.mkdir()
+    if os.geteuid() != 0 or not shutil.which("mount"):
+        pytest.skip("needs root to mount a 1 MB tmpfs")
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True)
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({res.stderr.decode().strip()})")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+@pytest.mark.parametrize("every", ["10", "1"])
+def test_disk_full_during_simulate_is_one_line_and_keeps_the_old_file(small_tmpfs, every):
+    out = small_tmpfs / "r.nc"
+    out.write_bytes(b"old" * 1000)
+    (small_tmpfs / "filler").write_bytes(b"\0" * 600_000)
+    proc = start(["simulate", "-o", out, "--duration", "1", "--output-every", every], small_tmpfs.parent)
+    rc, _, err = finish(proc)
+    assert rc == 2, (rc, err)
+    assert len(err.strip().splitlines()) == 1 and ("free space" in err or "disk full" in err), err
+    assert out.read_bytes() == b"old" * 1000
+    assert temp_files(small_tmpfs) == []
+
+
+def test_disk_full_while_the_file_is_written(small_tmpfs, tmp_path):
+    """The free-space check passes (the estimate fits), the disk fills meanwhile: still one line."""
+    out = small_tmpfs / "r.nc"
+    out.write_bytes(b"old")
+    script = (
+        "import shutil, sys\n"
+        "import tbmdyn.files as f\n"
+        "f.check_free_space = lambda *a, **k: None\n"  # as if another process filled the disk after the check
+        "import tbmdyn.analysis.response as r\n"
+        "r.check_free_space = f.check_free_space\n"
+        "from tbmdyn.cli import main\n"
+        f"sys.argv = ['tbmdyn', 'simulate', '-o', {str(out)!r}, '--duration', '1', '--output-every', '5']\n"
+        "main()\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=tmp_path, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    rc, _, err = finish(proc)
+    assert rc == 2, (rc, err)
+    assert len(err.strip().splitlines()) == 1 and "disk full" in err, err
+    assert out.read_bytes() == b"old"
+    assert temp_files(small_tmpfs) == []
