@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -29,18 +30,30 @@ SWEEP = ["sweep", "--vary", "operation.speed_rpm=3:6:6", "--metric", "rms:center
          "--transient", "0.1"]
 
 
-def start(args, cwd, **kw):
-    return subprocess.Popen([sys.executable, "-m", "tbmdyn", *map(str, args)], cwd=cwd, env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
+def start(args, cwd, env=None, **kw):
+    """``tbmdyn ARGS`` in its own process group; its output goes to files (a pipe could fill and block it)."""
+    out = tempfile.TemporaryFile("w+")  # noqa: SIM115 - closed by finish
+    err = tempfile.TemporaryFile("w+")  # noqa: SIM115
+    proc = subprocess.Popen([sys.executable, "-m", "tbmdyn", *map(str, args)], cwd=cwd, env={**ENV, **(env or {})}, stdout=out,
+                            stderr=err, text=True, start_new_session=True, **kw)
+    proc.outputs = (out, err)
+    return proc
 
 
 def finish(proc, timeout=120):
     """Wait for ``proc`` (a hang fails the test); then no process of its group may be left."""
+    out_f, err_f = proc.outputs
     try:
-        out, err = proc.communicate(timeout=timeout)
+        proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
-        pytest.fail("the command hung")
+        err_f.seek(0)
+        pytest.fail(f"the command hung: {err_f.read()[-2000:]}")
+    out_f.seek(0)
+    err_f.seek(0)
+    out, err = out_f.read(), err_f.read()
+    out_f.close()
+    err_f.close()
     deadline = time.monotonic() + 10
     while True:
         try:

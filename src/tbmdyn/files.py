@@ -64,6 +64,11 @@ def check_interrupt() -> None:
         _raise_interrupt(int(signum))
 
 
+def interrupt_pending() -> bool:
+    """True when SIGINT or SIGTERM has arrived and not been handled yet."""
+    return _SIGNALS["pending"] is not None
+
+
 def clear_interrupt() -> int | None:
     """Forget a pending interrupt (it has been handled); the signal number it had, if any."""
     signum = _SIGNALS["pending"]

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tbmdyn.errors import InputError, one_line
+from tbmdyn.files import deferred_signals, interrupt_pending
 
 __all__ = ["exit_with_parent", "iter_dask", "iter_processes", "mp_context", "process_map", "task_key"]
 
@@ -138,9 +139,13 @@ def _dask_timeout() -> float:
 
 def _quiet_dask_logs() -> None:
     import logging
+    import warnings
 
-    for name in ("distributed", "tornado", "asyncio", "bokeh"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+    warnings.filterwarnings("ignore", module=r"distributed(\..*)?$")
+    prefixes = ("distributed", "tornado", "asyncio", "bokeh")
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in prefixes]
+    for name in {*prefixes, *names}:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 10)  # one line is the sweep's to say
 
 
 def _connect(scheduler: str, timeout: float):
@@ -149,10 +154,10 @@ def _connect(scheduler: str, timeout: float):
 
     try:
         if Path(scheduler).is_file():
-            return Client(scheduler_file=scheduler, timeout=f"{timeout}s")
+            return Client(scheduler_file=scheduler, timeout=f"{timeout}s", set_as_default=False)
         if Path(scheduler).suffix.lower() == ".json" or ("://" not in scheduler and ":" not in scheduler):
             raise InputError("is neither a scheduler file nor an address (tcp://HOST:PORT)", key="scheduler")
-        return Client(scheduler, timeout=f"{timeout}s")
+        return Client(scheduler, timeout=f"{timeout}s", set_as_default=False)
     except InputError as exc:
         raise InputError(exc.reason, source=scheduler, key="scheduler") from None
     except Exception as exc:  # bad JSON, unreachable host, malformed address
@@ -175,7 +180,8 @@ def iter_dask(task: Task, payloads: Sequence[Payload], *, scheduler: str | None,
 
     A cluster without a worker for :func:`_dask_timeout` seconds (it never started one, or lost
     them all) or that lost its scheduler ends the iteration with a one-line RuntimeError; the
-    results already yielded are the caller's. Results are unpickled: use a trusted cluster only."""
+    results already yielded are the caller's. Results are unpickled: use a trusted cluster only.
+    The client is not made the default one: writing the store (xarray) must not need the cluster."""
     import logging
 
     from distributed import LocalCluster
@@ -188,51 +194,72 @@ def iter_dask(task: Task, payloads: Sequence[Payload], *, scheduler: str | None,
     else:
         from distributed import Client
 
-        cluster = LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL)
-        client = Client(cluster)
+        with deferred_signals():  # an interrupt while the cluster starts: close it first, then stop
+            cluster = LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
+            try:
+                client = Client(cluster, set_as_default=False)
+            except BaseException:
+                _close(None, cluster)
+                raise
+            if interrupt_pending():
+                _close(client, cluster)
     try:
         futures = {client.submit(task, p, key=key(p), pure=False): p for p in payloads}
     except BaseException:
         _close(client, cluster)
         raise
 
-    def results() -> Iterator[Any]:
-        from distributed import wait
+    def lost(exc: BaseException | None = None) -> RuntimeError:
+        why = f" ({one_line(exc)[:120]})" if exc is not None else ""
+        return RuntimeError(f"lost the Dask scheduler{why}; the finished cases are stored, run the same command "
+                            "again to resume")
 
-        pending = set(futures)
+    def results() -> Iterator[Any]:
+        from distributed import as_completed
+
+        ready = as_completed(list(futures), loop=client.loop)
+        left = len(futures)
         idle_since = time.monotonic()
         try:
-            while pending:
-                try:
-                    done, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    done = set()
-                except Exception as exc:
-                    raise RuntimeError(f"lost the Dask scheduler ({one_line(exc)[:120]}); the finished cases "
-                                       "are stored, run the same command again to resume") from None
-                for fut in done:
-                    try:
-                        yield fut.result()
-                    except Exception as exc:  # e.g. a task whose workers kept dying
-                        yield on_error(futures[fut], exc)
-                if done:
+            while left:
+                got = False
+                for fut in ready.next_batch(block=False):
+                    if fut.status == "cancelled":
+                        if client.status != "running":
+                            raise lost()
+                        value = on_error(futures[fut], RuntimeError("the task was cancelled"))
+                    else:
+                        try:
+                            value = fut.result(timeout=min(timeout, 10.0))
+                        except TimeoutError:  # its result was on a worker that is gone: computed again
+                            ready.add(fut)
+                            continue
+                        except Exception as exc:  # e.g. a task whose workers kept dying
+                            value = on_error(futures[fut], exc)
+                    got = True
+                    left -= 1
+                    yield value
+                if got:
                     idle_since = time.monotonic()
                     continue
+                time.sleep(0.5)
+                if client.status != "running" or client.scheduler_comm is None:
+                    raise lost()
                 try:
                     n_workers = len(client.scheduler_info().get("workers", {}))
                 except Exception as exc:
-                    raise RuntimeError(f"lost the Dask scheduler ({one_line(exc)[:120]}); the finished cases "
-                                       "are stored, run the same command again to resume") from None
-                if client.status in ("closed", "closing") or client.scheduler_comm is None:
-                    raise RuntimeError("lost the Dask scheduler; the finished cases are stored, run the same "
-                                       "command again to resume")
+                    raise lost(exc) from None
                 if n_workers:
                     idle_since = time.monotonic()
                 elif time.monotonic() - idle_since > timeout:
                     raise RuntimeError(f"the Dask cluster has had no worker for {timeout:g} s; the finished "
                                        f"cases are stored, run the same command again to resume (timeout: "
                                        f"{DASK_TIMEOUT_ENV})")
+        except (RuntimeError, InputError):
+            raise
+        except Exception as exc:  # a comm error of a cluster that went away
+            raise lost(exc) from None
         finally:
             for fut in futures:
                 with contextlib.suppress(BaseException):
