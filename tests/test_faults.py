@@ -30,12 +30,14 @@ SWEEP = ["sweep", "--vary", "operation.speed_rpm=3:6:6", "--metric", "rms:center
          "--transient", "0.1"]
 
 
-def start(args, cwd, env=None, **kw):
-    """``tbmdyn ARGS`` in its own process group; its output goes to files (a pipe could fill and block it)."""
+def start(args, cwd, env=None, command=None, **kw):
+    """``tbmdyn ARGS`` (or ``command``) in its own process group; its output goes to files (a pipe could
+    fill and block it)."""
     out = tempfile.TemporaryFile("w+")  # noqa: SIM115 - closed by finish
     err = tempfile.TemporaryFile("w+")  # noqa: SIM115
-    proc = subprocess.Popen([sys.executable, "-m", "tbmdyn", *map(str, args)], cwd=cwd, env={**ENV, **(env or {})}, stdout=out,
-                            stderr=err, text=True, start_new_session=True, **kw)
+    argv = command or [sys.executable, "-m", "tbmdyn", *map(str, args)]
+    proc = subprocess.Popen(argv, cwd=cwd, env={**ENV, **(env or {})}, stdout=out, stderr=err, text=True,
+                            start_new_session=True, **kw)
     proc.outputs = (out, err)
     return proc
 
@@ -177,10 +179,13 @@ def test_kill_report_at_a_random_instant(tmp_path, sig, seed):
         assert sorted(p.name for p in rep.iterdir()) == [".tbmdyn-report", "index.html"]
     if sig != signal.SIGKILL:
         assert temp_files(tmp_path) == []
-    else:  # the next run removes the killed run's staging folder (and is itself interrupted)
+    else:  # the next run removes the killed run's staging folder (and is itself interrupted then)
+        stale = temp_files(tmp_path)
         proc = start(["report", "-o", rep, "--duration", "0.3"], tmp_path)
-        kill_after(proc, signal.SIGINT, 2.0)
-        finish(proc, timeout=180)
+        assert wait_for(lambda: not set(stale) & set(temp_files(tmp_path)), 120)
+        os.kill(proc.pid, signal.SIGINT)
+        rc, _, err = finish(proc, timeout=180)
+        check_exit(rc, err, signal.SIGINT)
         assert temp_files(tmp_path) == []
 
 
@@ -316,8 +321,7 @@ def test_disk_full_while_the_file_is_written(small_tmpfs, tmp_path):
         "from tbmdyn.cli import main\n"
         f"sys.argv = ['tbmdyn', 'simulate', '-o', {str(out)!r}, '--duration', '1', '--output-every', '5']\n"
         "main()\n")
-    proc = subprocess.Popen([sys.executable, "-c", script], cwd=tmp_path, env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = start([], tmp_path, command=[sys.executable, "-c", script])
     rc, _, err = finish(proc)
     assert rc == 2, (rc, err)
     assert len(err.strip().splitlines()) == 1 and "disk full" in err, err

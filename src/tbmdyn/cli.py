@@ -592,6 +592,11 @@ def main() -> None:
 
     _STATE["main"] = True
     install_signal_handlers()
+    if not sys.warnoptions and not os.environ.get("TBMDYN_DEBUG"):
+        import warnings
+
+        warnings.simplefilter("ignore")  # library warnings are not ours to print: errors are one line
+        os.environ.setdefault("PYTHONWARNINGS", "ignore")  # nor those of worker processes it spawns
     try:
         app()
     except KeyboardInterrupt as exc:  # outside a command (typer turns most into exit 130 itself)

@@ -44,6 +44,8 @@ def check_target(out_dir: str | Path) -> Path:
             raise InputError("directory is not empty and holds no tbmdyn report (choose a new "
                              "or empty directory)", source=str(out_dir), key=KEY)
     parent = target.parent
+    remove_stale(target, ".partial")  # left by a killed run: removed before any work
+    remove_stale(target, ".old")
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
