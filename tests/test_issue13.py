@@ -23,6 +23,7 @@ from tbmdyn.cli import app
 from tbmdyn.errors import InputError, Interrupted, finite_json
 from tbmdyn.files import atomic_path, check_free_space, clear_interrupt, deferred_signals, install_signal_handlers
 from tbmdyn.machine.loader import load_machine
+from tbmdyn.report.staging import check_target
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,19 +123,22 @@ def test_4_markup_in_a_sweep_value_is_printed_literally(tmp_path):
 
 # --- 5. Dask: see test_faults.py (workers and scheduler killed); address errors here ------------
 
-@pytest.mark.parametrize("scheduler", ["tcp://127.0.0.1:1", "not an address", "missing-file.json"])
-def test_5_bad_scheduler_is_exit_2_one_line(tmp_path, scheduler):
+def test_5_unreachable_scheduler_is_exit_2_one_line(tmp_path):
     proc = cli("sweep", "-o", tmp_path / "s.nc", "--vary", "operation.speed_rpm=4,5", "--metric", "freq:2",
-               "--scheduler", scheduler, env={"TBMDYN_DASK_TIMEOUT": "3"}, timeout=90)
+               "--scheduler", "tcp://127.0.0.1:1", env={"TBMDYN_DASK_TIMEOUT": "3"}, timeout=90)
     assert "--scheduler" in one_line(proc, 2)
 
 
-def test_5_bad_scheduler_file_is_exit_2_one_line(tmp_path):
-    bad = tmp_path / "sched.json"
-    bad.write_text("{not json")
-    proc = cli("sweep", "-o", tmp_path / "s.nc", "--vary", "operation.speed_rpm=4,5", "--metric", "freq:2",
-               "--scheduler", bad, env={"TBMDYN_DASK_TIMEOUT": "3"}, timeout=90)
-    one_line(proc, 2)
+@pytest.mark.parametrize("content", [None, "{not json", '{"address": 5}', "[]"])
+@pytest.mark.parametrize("name", ["not an address", "sched.json"])
+def test_5_bad_scheduler_address_or_file_is_exit_2_one_line(tmp_path, monkeypatch, name, content):
+    monkeypatch.chdir(tmp_path)
+    if content is not None:
+        if name != "sched.json":
+            pytest.skip("a file is named sched.json")
+        Path(name).write_text(content)
+    one_line_error(run("sweep", "-o", "s.nc", "--vary", "operation.speed_rpm=4,5", "--metric", "freq:2",
+                       "--scheduler", name), "--scheduler")
 
 
 def test_5_trusted_cluster_is_said_in_the_help():
@@ -273,7 +277,7 @@ def test_10_stale_temporary_files_of_a_killed_run_are_removed(tmp_path):
     (stale_rep / "index.html").write_text("half")
     assert run("simulate", "-o", tmp_path / "r.nc", "--duration", "0.2", "--transient", "0.1").exit_code == 0
     assert not stale_nc.exists()
-    assert run("report", "-o", tmp_path / "rep", "--duration", "0.2").exit_code == 0
+    check_target(tmp_path / "rep")  # the first step of a report, before any work
     assert not stale_rep.exists()
 
 

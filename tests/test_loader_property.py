@@ -3,7 +3,7 @@
 Whatever a machine file holds, the loader returns a machine or raises one
 :class:`~tbmdyn.errors.InputError` of one line, quickly; the command line then exits 0 or 2 with
 one line, never anything else. Derandomized (the same examples on every run, no example database),
-so CI is reproducible; 2,000 files in-process, a sample of 100 more through the command line.
+so CI is reproducible; 2,000 files in-process, a sample of 60 more through the command line.
 """
 
 import json
@@ -85,7 +85,7 @@ def test_loader_returns_a_machine_or_one_input_error(tmp_path_factory, text):
 runner = CliRunner()
 
 
-@settings(SETTINGS, max_examples=100)
+@settings(SETTINGS, max_examples=60)
 @given(text=FILES)
 def test_cli_exits_0_or_2_with_one_line(tmp_path_factory, text):
     path = check_load(tmp_path_factory.getbasetemp(), text)

@@ -225,6 +225,7 @@ def modal(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fals
 
 def _print_modal(report, n: int) -> None:
     from rich.table import Table
+    from rich.text import Text
 
     console = _console()
     tbm = report.tbm
@@ -254,8 +255,6 @@ def _print_modal(report, n: int) -> None:
                       f"{c.frequency_hz:7.2f} Hz  (avoid {c.band_rpm[0]:.2f}-{c.band_rpm[1]:.2f})")
     warn = camp.operating_point_warnings()
     if warn:
-        from rich.text import Text
-
         console.print(Text.assemble(("Warning", "bold"), f": the operating speed {camp.operating_speed_rpm:g} rpm "
                                     "is inside an avoidance band."))
     else:
@@ -588,22 +587,11 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
 
 def main() -> None:
     """Entry point of the ``tbmdyn`` script: SIGINT/SIGTERM end a command with 130/143, one line."""
-    from tbmdyn.files import install_signal_handlers
+    from tbmdyn.files import command_line_process
 
     _STATE["main"] = True
-    install_signal_handlers()
-    if not sys.warnoptions and not os.environ.get("TBMDYN_DEBUG"):
-        import warnings
-
-        warnings.simplefilter("ignore")  # library warnings are not ours to print: errors are one line
-        os.environ.setdefault("PYTHONWARNINGS", "ignore")  # nor those of worker processes it spawns
-    try:
-        app()
-    except KeyboardInterrupt as exc:  # outside a command (typer turns most into exit 130 itself)
-        sys.stderr.write("tbmdyn: error: interrupted\n")
-        sys.stderr.flush()
-        os._exit(getattr(exc, "exit_code", 130))
-
+    command_line_process(debug=bool(os.environ.get("TBMDYN_DEBUG")))
+    app()
 
 if __name__ == "__main__":
     main()

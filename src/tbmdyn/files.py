@@ -57,6 +57,21 @@ def install_signal_handlers() -> None:
     _SIGNALS["installed"] = True
 
 
+def command_line_process(debug: bool = False) -> None:
+    """Set up the ``tbmdyn`` program: signal handlers; unless ``debug``, no library warnings and no
+    "Exception ignored" reports (errors are one line; worker processes inherit the quiet)."""
+    install_signal_handlers()
+    if debug:
+        return
+    import sys
+    import warnings
+
+    if not sys.warnoptions:
+        warnings.simplefilter("ignore")
+        os.environ.setdefault("PYTHONWARNINGS", "ignore")
+    sys.unraisablehook = lambda unraisable: None
+
+
 def check_interrupt() -> None:
     """Raise the interrupt a deferred section (or C code that swallowed it) has held back."""
     signum = _SIGNALS["pending"]

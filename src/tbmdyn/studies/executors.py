@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tbmdyn.errors import InputError, one_line
-from tbmdyn.files import deferred_signals, interrupt_pending
+from tbmdyn.files import deferred_signals, interrupt_pending, read_input_text
 
 __all__ = ["exit_with_parent", "iter_dask", "iter_processes", "mp_context", "process_map", "task_key"]
 
@@ -154,7 +154,8 @@ def _connect(scheduler: str, timeout: float):
 
     try:
         if Path(scheduler).is_file():
-            return Client(scheduler_file=scheduler, timeout=f"{timeout}s", set_as_default=False)
+            address = _address_in(scheduler)
+            return Client(address, timeout=f"{timeout}s", set_as_default=False)
         if Path(scheduler).suffix.lower() == ".json" or ("://" not in scheduler and ":" not in scheduler):
             raise InputError("is neither a scheduler file nor an address (tcp://HOST:PORT)", key="scheduler")
         return Client(scheduler, timeout=f"{timeout}s", set_as_default=False)
@@ -163,6 +164,20 @@ def _connect(scheduler: str, timeout: float):
     except Exception as exc:  # bad JSON, unreachable host, malformed address
         raise InputError(f"cannot reach the Dask scheduler ({one_line(exc)[:160]})", source=scheduler,
                          key="scheduler") from None
+
+
+def _address_in(scheduler_file: str) -> str:
+    """The scheduler address of a Dask scheduler JSON file; a bad file -> InputError."""
+    import json
+
+    try:
+        info = json.loads(read_input_text(scheduler_file, "scheduler file"))
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not a Dask scheduler file (not JSON: {exc.msg})", key="scheduler") from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or "://" not in address:
+        raise InputError("not a Dask scheduler file (no scheduler address in it)", key="scheduler")
+    return address
 
 
 def _close(client, cluster) -> None:
