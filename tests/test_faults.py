@@ -260,7 +260,8 @@ def test_dask_cluster_faults(tmp_path):
         assert all(s == "done" for s, _, _ in store_cases(work / "a.nc").values())
         # every worker lost mid-sweep: one line, exit 1, the finished cases kept
         store = work / "b.nc"
-        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170", "--duration", "1.5"], work)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170",
+                      "--duration", "1.5"], work)
         assert wait_for(lambda: any(s == "done" for s, _, _ in store_cases(store).values()), 90)
         stop(worker)
         rc, _, err = finish(proc, timeout=90)
@@ -270,7 +271,8 @@ def test_dask_cluster_faults(tmp_path):
         # the scheduler lost mid-sweep: one line, exit 1, the finished cases kept
         worker = dask_cli("worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
                           "--no-dashboard", cwd=elsewhere)
-        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170", "--duration", "1.5"], work)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170",
+                      "--duration", "1.5"], work)
         assert wait_for(lambda: len([v for v in store_cases(store).values() if v[0] == "done"]) > len(done), 90)
         stop(scheduler)
         rc, _, err = finish(proc, timeout=90)

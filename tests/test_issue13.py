@@ -129,13 +129,12 @@ def test_5_unreachable_scheduler_is_exit_2_one_line(tmp_path):
     assert "--scheduler" in one_line(proc, 2)
 
 
-@pytest.mark.parametrize("content", [None, "{not json", '{"address": 5}', "[]"])
-@pytest.mark.parametrize("name", ["not an address", "sched.json"])
+@pytest.mark.parametrize(("name", "content"), [("not an address", None), ("missing.json", None),
+                                               ("sched.json", "{not json"), ("sched.json", '{"address": 5}'),
+                                               ("sched.json", "[]")])
 def test_5_bad_scheduler_address_or_file_is_exit_2_one_line(tmp_path, monkeypatch, name, content):
     monkeypatch.chdir(tmp_path)
     if content is not None:
-        if name != "sched.json":
-            pytest.skip("a file is named sched.json")
         Path(name).write_text(content)
     one_line_error(run("sweep", "-o", "s.nc", "--vary", "operation.speed_rpm=4,5", "--metric", "freq:2",
                        "--scheduler", name), "--scheduler")
