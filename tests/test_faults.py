@@ -196,9 +196,9 @@ def test_kill_report_at_a_random_instant(tmp_path, sig, seed):
 def test_concurrent_sweeps_on_one_store(tmp_path):
     store = tmp_path / "s.nc"
     (tmp_path / "link.nc").symlink_to(store)
-    first = start([*SWEEP, "-o", store, "-j", "1", "--duration", "6"], tmp_path)
+    first = start([*SWEEP, "-o", store, "-j", "1", "--duration", "15"], tmp_path)
     assert wait_for(store.exists, 60)  # the first holds the lock now (it wrote the store, it is integrating)
-    second = start([*SWEEP, "-o", tmp_path / "link.nc", "-j", "1", "--duration", "6"], tmp_path)
+    second = start([*SWEEP, "-o", tmp_path / "link.nc", "-j", "1", "--duration", "15"], tmp_path)
     rc2, _, err2 = finish(second)
     rc1, _, err1 = finish(first)
     assert rc1 == 0, err1
