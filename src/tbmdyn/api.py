@@ -130,11 +130,12 @@ def modal(machine: Machine) -> ModalReport:
     >>> report.modes.table(3)["frequency_hz"].round(2).tolist()
     [0.0, 8.4, 8.46]
     """
-    from tbmdyn.analysis.modal import modal_analysis
+    from tbmdyn.analysis.modal import modal_analysis, with_damping
     from tbmdyn.analysis.resonance import campbell, gear_frequency_table
+    from tbmdyn.analysis.response import speed_loop_matrices
 
     tbm = build(machine)
-    modes = modal_analysis(tbm.matrices)
+    modes = with_damping(modal_analysis(tbm.matrices), *speed_loop_matrices(tbm))
     return ModalReport(tbm=tbm, modes=modes,
                        campbell=campbell(machine, modes.frequencies_hz, modes.rigid),
                        gears=gear_frequency_table(machine))

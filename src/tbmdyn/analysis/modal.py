@@ -7,6 +7,7 @@ fraction of DOF i in mode k is ``phi_ik (M phi_k)_i``; they sum to one over the 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -17,20 +18,20 @@ import pandas as pd
 import scipy.linalg as sla
 
 from tbmdyn.model.labels import GROUP_NAMES, MOTION_CLASSES, bodies_of, body_group, body_of, motion_class
-from tbmdyn.model.system import Matrices
+from tbmdyn.model.system import RIGID_TOLERANCE, Matrices
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-RIGID_TOLERANCE = 1e-9
-"""A mode is rigid when ``w^2 <= RIGID_TOLERANCE * max(w^2)``: ~0.2 Hz for the TBM, whose lowest
-elastic mode is above 8 Hz and whose eigenvalue round-off is ~1e-4 Hz."""
+__all__ = ["RIGID_TOLERANCE", "ModalResult", "modal_analysis", "stiffness_sensitivity", "with_damping"]
 
 @dataclass(frozen=True)
 class ModalResult:
     """Natural frequencies and mass-normalized modes with their energy distribution.
 
     ``shapes[:, k]`` is mode k (0-based here; 1-based ``index`` in tables and JSON).
+    ``damping_ratio`` (when computed by :func:`with_damping`) is each mode's damping ratio in the
+    damped time-domain system, from its complex eigenvalues, the complex mode paired by MAC.
     """
 
     dofs: tuple[str, ...]
@@ -38,6 +39,7 @@ class ModalResult:
     shapes: np.ndarray
     rigid: np.ndarray
     mass: np.ndarray = field(repr=False)
+    damping_ratio: np.ndarray | None = None
 
     @property
     def n_modes(self) -> int:
@@ -110,6 +112,8 @@ class ModalResult:
             "dominant_body": top.to_numpy(),
             "dominant_fraction": by_body.max(axis=1).to_numpy(),
         }
+        if self.damping_ratio is not None:
+            rows["damping_ratio"] = self.damping_ratio
         frame = pd.DataFrame(rows, index=pd.RangeIndex(1, self.n_modes + 1, name="mode"))
         return frame if n is None else frame.head(n)
 
@@ -177,6 +181,7 @@ class ModalResult:
                 "frequency_hz": float(self.frequencies_hz[k]),
                 "rigid": bool(self.rigid[k]),
                 "class": self.classes[k],
+                "damping_ratio": None if self.damping_ratio is None else float(self.damping_ratio[k]),
                 "energy_by_class": {c: float(v) for c, v in by_class.iloc[k].items()},
                 "energy_by_body": {b: float(v) for b, v in by_body.iloc[k].items()},
                 "energy_by_dof": {d: float(v) for d, v in by_dof.iloc[k].items()},
@@ -194,6 +199,19 @@ def modal_analysis(matrices: Matrices) -> ModalResult:
     big = np.argmax(np.abs(phi), axis=0)
     phi = phi * np.sign(phi[big, np.arange(phi.shape[1])])
     return ModalResult(dofs=matrices.dofs, eigenvalues=w2, shapes=phi, rigid=rigid, mass=M)
+
+
+def with_damping(modes: ModalResult, C: np.ndarray, K: np.ndarray) -> ModalResult:
+    """``modes`` with each mode's damping ratio in the damped system (``modes.mass``, C, K).
+
+    The complex eigenvalues of the first-order system (:mod:`tbmdyn.analysis.damped`) give the
+    ratios; each undamped mode takes the complex mode it matches by MAC, one to one. Pass the
+    time-domain C, K (speed loops included: :func:`tbmdyn.analysis.response.speed_loop_matrices`).
+    """
+    from tbmdyn.analysis.damped import mode_damping
+
+    damping = mode_damping(modes.shapes, modes.mass, C, K)
+    return dataclasses.replace(modes, damping_ratio=damping.ratio)
 
 
 def stiffness_sensitivity(modes: ModalResult, matrices: Matrices) -> pd.DataFrame:

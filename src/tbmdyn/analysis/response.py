@@ -28,6 +28,7 @@ from tbmdyn.analysis.forcing import generalized_load
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch
 from tbmdyn.errors import InputError
 from tbmdyn.model.labels import LOAD_NAMES, bodies_of, display_unit, dofs_of, motor_dofs, parse_label, radial_dofs
+from tbmdyn.model.system import strain_energy_damping
 from tbmdyn.model.tbm import TBMModel
 
 if TYPE_CHECKING:
@@ -57,12 +58,28 @@ def motor_indices(tbm: TBMModel) -> tuple[int, ...]:
 
 
 def controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarray, np.ndarray]:
-    """(C, K) with each motor's speed loop added as a dashpot and spring to ground."""
-    C = tbm.matrices.C.copy()
-    K = tbm.matrices.K.copy()
+    """(C, K) with each motor's speed loop added as a spring and a dashpot to ground.
+
+    With modal damping (docs/model.md §6) the damping is rebuilt on the undamped modes of the
+    time-domain stiffness: each loop is a link to ground whose spring adds to the modes' strain
+    energy and whose dashpot damps each mode by its modal projection, so the time-domain system
+    stays classically damped. With link or Rayleigh damping the dashpots are added as they are.
+    """
+    mats = tbm.matrices
+    C = mats.C.copy()
+    K = mats.K.copy()
     for i in control.motor_dofs:
         K[i, i] += control.stiffness
         C[i, i] += control.damping
+    if tbm.machine.damping.model == "modal":
+        n, motors = len(tbm.dofs), list(control.motor_dofs)
+        loops = np.zeros((len(motors), n))
+        loops[np.arange(len(motors)), motors] = 1.0
+        G = np.vstack([mats.G, loops])
+        k = np.concatenate([mats.k, np.full(len(motors), control.stiffness)])
+        ratio = np.concatenate([mats.ratio, np.zeros(len(motors))])
+        c = np.concatenate([np.zeros(len(mats.k)), np.full(len(motors), control.damping)])
+        C = strain_energy_damping(mats.M, K, G, k, ratio, c).C
     return C, K
 
 

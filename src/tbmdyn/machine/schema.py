@@ -181,13 +181,21 @@ class Propulsion(Section):
 
 
 class Damping(Section):
-    """Damping (docs/model.md §6): per-link ratios (Eqs. 17, 21, 22) or Rayleigh."""
+    """Damping (docs/model.md §6): modal strain energy (default), per-link dashpots, or Rayleigh.
 
-    model: Literal["link", "rayleigh"] = param("link", "[model §6]", "damping model")
+    ``modal``: each undamped mode gets the strain-energy-weighted mean of its links' ratios
+    (structural, mesh, shaft, bearing); ``link``: each link a dashpot ``2 xi sqrt(m_e k)``;
+    ``rayleigh``: ``alpha M + beta K`` fitted to two frequencies.
+    """
+
+    model: Literal["modal", "link", "rayleigh"] = param(
+        "modal", "[model §6: modal strain energy]", "damping model: modal, link or rayleigh")
     structural_ratio: float = param(0.02, "[§2.3.3.1]", "structural link damping ratio xi", ge=0, lt=1)
     mesh_ratio: float = param(0.07, "[assumed: mid of 0.03-0.17, §2.3.3.3]", "gear mesh damping ratio",
                               ge=0, lt=1)
     shaft_ratio: float = param(0.005, "[§2.3.3.4]", "motor shaft torsional damping ratio", ge=0, lt=1)
+    bearing_ratio: float = param(0.02, "[assumed: = structural; Eqs. 18-20 garbled, model §6]",
+                                 "main bearing (ring-shell) damping ratio", ge=0, lt=1)
     rayleigh_ratio: float = param(0.02, "[assumed]", "Rayleigh: damping ratio at both band edges", ge=0,
                                   lt=1)
     rayleigh_band_hz: list[float] = param([5.0, 200.0], "[assumed]",

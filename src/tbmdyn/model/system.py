@@ -252,6 +252,8 @@ class Matrices:
     c: np.ndarray
     link_names: tuple[str, ...]
     link_groups: tuple[str, ...]
+    ratio: np.ndarray | None = None
+    """Each link's damping ratio (0 for a link with an explicit ``c``); None: not recorded."""
 
     @property
     def ndof(self) -> int:
@@ -330,6 +332,12 @@ class Model:
             return np.zeros((0, self.ndof))
         return np.array([lk.gvector(self) for lk in self.links])
 
+    def link_ratios(self) -> np.ndarray:
+        """Each link's damping ratio: its own ``ratio``, else its group's (0 with an explicit ``c``)."""
+        return np.array([0.0 if lk.c is not None else
+                         (lk.ratio if lk.ratio is not None else self.damping_ratios.get(lk.group, 0.0))
+                         for lk in self.links], float)
+
     def damping_coefficients(self, G: np.ndarray, M: np.ndarray) -> np.ndarray:
         """Each link's dashpot: explicit ``c``, or ``2 xi sqrt(m_e k)`` with ``m_e = 1/(g^T M^-1 g)``."""
         minv_g = np.linalg.solve(M, G.T) if len(G) else np.zeros((self.ndof, 0))
@@ -355,10 +363,58 @@ class Model:
         C = G.T @ (c[:, None] * G)
         return Matrices(M=M, C=0.5 * (C + C.T), K=0.5 * (K + K.T), dofs=self.dofs, G=G, k=k, c=c,
                         link_names=tuple(lk.name for lk in self.links),
-                        link_groups=tuple(lk.group for lk in self.links))
+                        link_groups=tuple(lk.group for lk in self.links), ratio=self.link_ratios())
 
 
 def rayleigh_coefficients(ratio: float, f1_hz: float, f2_hz: float) -> tuple[float, float]:
     """(alpha, beta) of ``C = alpha M + beta K`` giving ``ratio`` at ``f1_hz`` and ``f2_hz``."""
     w1, w2 = 2 * math.pi * f1_hz, 2 * math.pi * f2_hz
     return 2 * ratio * w1 * w2 / (w1 + w2), 2 * ratio / (w1 + w2)
+
+
+RIGID_TOLERANCE = 1e-9
+"""A mode is rigid when ``w^2 <= RIGID_TOLERANCE * max(w^2)`` (docs/model.md §10)."""
+
+
+@dataclass(frozen=True)
+class StrainEnergyDamping:
+    """Modal damping by the modal strain energy method (docs/model.md §6).
+
+    ``C = M Phi diag(2 xi_r w_r) Phi^T M`` over the mass-normalized undamped modes ``Phi`` of
+    (K, M); ``ratios[r]`` is mode r's damping ratio (0 for rigid modes), ``omega`` its circular
+    frequency (rad/s; 0 for rigid modes).
+    """
+
+    C: np.ndarray
+    ratios: np.ndarray
+    omega: np.ndarray
+    shapes: np.ndarray
+    rigid: np.ndarray
+
+
+def strain_energy_damping(M: np.ndarray, K: np.ndarray, G: np.ndarray, k: np.ndarray,
+                          ratio: np.ndarray, c: np.ndarray | None = None) -> StrainEnergyDamping:
+    """Modal strain energy damping of the system ``K = G^T diag(k) G`` with mass ``M``.
+
+    Each elastic mode r gets ``xi_r = sum_l ratio_l U_lr / sum_l U_lr + sum_l c_l (g_l.phi_r)^2 / (2 w_r)``
+    with ``U_lr = k_l (g_l.phi_r)^2 / 2`` the strain energy of link l: a link with a ratio damps a
+    mode by its share of the mode's strain energy, a link with an explicit dashpot ``c_l`` (e.g. a
+    speed controller) by the dashpot's modal projection. Rigid modes stay undamped. The result is
+    classically damped: its complex eigenvalues give back ``xi_r`` exactly.
+    """
+    import scipy.linalg as sla
+
+    w2, phi = sla.eigh(K, M)
+    rigid = w2 <= RIGID_TOLERANCE * max(float(np.max(np.abs(w2))), 1e-300)
+    omega = np.sqrt(np.where(rigid, 0.0, np.clip(w2, 0.0, None)))
+    proj = (G @ phi) ** 2  # (links, modes)
+    strain = k[:, None] * proj
+    total = strain.sum(axis=0)
+    xi = np.zeros(len(w2))
+    el = ~rigid
+    xi[el] = (ratio @ strain[:, el]) / total[el]
+    if c is not None and np.any(c):
+        xi[el] += (c @ proj[:, el]) / (2.0 * omega[el])
+    Mphi = M @ phi
+    C = Mphi @ ((2.0 * xi * omega)[:, None] * Mphi.T)
+    return StrainEnergyDamping(C=0.5 * (C + C.T), ratios=xi, omega=omega, shapes=phi, rigid=rigid)

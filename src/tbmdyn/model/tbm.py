@@ -12,6 +12,7 @@ at its azimuth on radius r_g - r_p (internal ring gear) or r_g + r_p (external).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ from tbmdyn.model.system import (
     TorsionSpring,
     radial,
     rayleigh_coefficients,
+    strain_energy_damping,
     tangential,
 )
 
@@ -155,12 +157,13 @@ def line_of_action(machine: Machine, d: Derived, azimuth: float) -> tuple[float,
     return tuple(float(v) for v in n)
 
 
-def _axial_springs(name: str, a: str, b: str, k_total: float, radius: float) -> list[Link]:
+def _axial_springs(name: str, a: str, b: str, k_total: float, radius: float,
+                   group: str = "structural") -> list[Link]:
     out: list[Link] = []
     for az in AXIAL_SPRING_AZIMUTHS_DEG:
         p = tuple(float(v) for v in radius * radial(math.radians(az)))
         out.append(Spring(f"{name}.axial{int(az)}", k_total / len(AXIAL_SPRING_AZIMUTHS_DEG),
-                          a=a, b=b, direction=EZ, point=p))
+                          group=group, a=a, b=b, direction=EZ, point=p))
     return out
 
 
@@ -191,9 +194,9 @@ def tbm_links(machine: Machine, d: Derived, bearing: BearingStiffness | None) ->
     k_br = bearing.radial if bearing else ring.bearing_radial_stiffness
     k_ba = bearing.axial if bearing else ring.bearing_axial_stiffness
     links += [
-        Spring("ring-shell.x", k_br, a="shell", b="ring", direction=EX),
-        Spring("ring-shell.y", k_br, a="shell", b="ring", direction=EY),
-        *_axial_springs("ring-shell", "shell", "ring", k_ba, ring.bolt_radius),
+        Spring("ring-shell.x", k_br, group="bearing", a="shell", b="ring", direction=EX),
+        Spring("ring-shell.y", k_br, group="bearing", a="shell", b="ring", direction=EY),
+        *_axial_springs("ring-shell", "shell", "ring", k_ba, ring.bolt_radius, group="bearing"),
         Spring("shell-ground.x", shell.ground_radial_stiffness, b="shell", direction=EX),
         Spring("shell-ground.y", shell.ground_radial_stiffness, b="shell", direction=EY),
         Spring("shell-beam.z", shell.beam_axial_stiffness, a="beam", b="shell", direction=EZ),
@@ -228,6 +231,13 @@ def tbm_links(machine: Machine, d: Derived, bearing: BearingStiffness | None) ->
     return links
 
 
+def damping_ratios(machine: Machine) -> dict[str, float]:
+    """The damping ratio of each link group (docs/model.md §6)."""
+    damp = machine.damping
+    return {"structural": damp.structural_ratio, "mesh": damp.mesh_ratio, "shaft": damp.shaft_ratio,
+            "bearing": damp.bearing_ratio}
+
+
 def build_tbm(machine: Machine, *, mean_thrust: float | None = None) -> TBMModel:
     """Compile ``machine`` into bodies, links and matrices.
 
@@ -237,19 +247,22 @@ def build_tbm(machine: Machine, *, mean_thrust: float | None = None) -> TBMModel
     d = derive(machine)
     bearing = _bearing(machine, d, mean_thrust)
     damp = machine.damping
-    ratios = {"structural": damp.structural_ratio, "mesh": damp.mesh_ratio,
-              "shaft": damp.shaft_ratio}
-    if damp.model == "rayleigh":
-        ratios = {}
-    model = Model(tbm_bodies(machine, d), tbm_links(machine, d, bearing), ratios)
+    ratios = damping_ratios(machine)
+    model = Model(tbm_bodies(machine, d), tbm_links(machine, d, bearing),
+                  ratios if damp.model == "link" else {})
     matrices = model.assemble()
     rayleigh = None
-    if damp.model == "rayleigh":
+    if damp.model == "modal":  # the ratios weight the strain energies; no per-link dashpots
+        ratio = Model(model.bodies, model.links, ratios).link_ratios()
+        mse = strain_energy_damping(matrices.M, matrices.K, matrices.G, matrices.k, ratio)
+        matrices = dataclasses.replace(matrices, C=mse.C, ratio=ratio)
+    elif damp.model == "rayleigh":
         alpha, beta = rayleigh_coefficients(damp.rayleigh_ratio, *damp.rayleigh_band_hz)
         rayleigh = (alpha, beta)
         matrices = Matrices(M=matrices.M, C=alpha * matrices.M + beta * matrices.K, K=matrices.K,
                             dofs=matrices.dofs, G=matrices.G, k=matrices.k, c=matrices.c,
-                            link_names=matrices.link_names, link_groups=matrices.link_groups)
+                            link_names=matrices.link_names, link_groups=matrices.link_groups,
+                            ratio=matrices.ratio)
     mesh_links = tuple(i for i, g in enumerate(matrices.link_groups) if g == "mesh")
     return TBMModel(machine=machine, derived=d, model=model, matrices=matrices,
                     mesh_links=mesh_links, bearing=bearing, rayleigh=rayleigh)
