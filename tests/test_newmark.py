@@ -77,29 +77,46 @@ def random_mesh(n: int, m: int, rng: np.random.Generator, *, te: float = 0.0) ->
                                      preload=rng.normal(scale=1e-3, size=m), te_amplitude=te)
 
 
+def step_average_stiffness(mesh, t_a, t_b):
+    """Each mesh's stiffness averaged over [t_a, t_b] from its exact switch instants: double
+    contact on [(c - phase)/f, (c + duty - phase)/f) for every integer c."""
+    f = mesh.frequency_hz
+    out = np.empty(mesh.n_meshes)
+    for j in range(mesh.n_meshes):
+        high = 0.0
+        for c in range(math.floor(t_a * f + mesh.phase[j]) - 1, math.floor(t_b * f + mesh.phase[j]) + 2):
+            lo, hi = (c - mesh.phase[j]) / f, (c + mesh.duty[j] - mesh.phase[j]) / f
+            high += max(0.0, min(hi, t_b) - max(lo, t_a))
+        share = high / (t_b - t_a)
+        out[j] = mesh.k_low[j] + share * (mesh.k_high[j] - mesh.k_low[j])
+    return out
+
+
 def brute_force(M, C, K_base, F, dt, n_steps, mesh, x0, v0, beta=0.25, gamma=0.5):
-    """Newmark re-assembling K(t) and solving with numpy at every step."""
+    """Newmark re-assembling K and solving with numpy at every step; each step uses each mesh's
+    stiffness averaged over the step (docs/model.md §4), the step's start acceleration from the
+    equation of motion with that stiffness."""
     a0, a1, a2 = 1 / (beta * dt**2), gamma / (beta * dt), 1 / (beta * dt)
     a3, a4, a5 = 1 / (2 * beta) - 1, gamma / beta - 1, dt * (gamma / (2 * beta) - 1)
     g = mesh.vectors
     t = np.arange(n_steps + 1) * dt
 
-    def K_at(i):
-        dk = mesh.stiffness_at(t[i : i + 1])[0] - mesh.k_mean
-        return K_base + g.T @ np.diag(dk) @ g
+    def K_of(k):
+        return K_base + g.T @ np.diag(k - mesh.k_mean) @ g
 
-    def f_at(i):
-        k = mesh.stiffness_at(t[i : i + 1])[0]
+    def f_of(i, k):
         e = mesh.te_amplitude * np.sin(2 * np.pi * (mesh.frequency_hz * t[i] + mesh.phase))
         return F[i] + g.T @ (-(k - mesh.k_mean) * mesh.preload + k * e)
 
     x, v = x0.copy(), v0.copy()
-    a = np.linalg.solve(M, f_at(0) - C @ v - K_at(0) @ x)
-    xs, states = [x.copy()], {tuple(mesh.contact(t[:1])[0])}
+    states = {tuple(mesh.contact(t[:1])[0])}
+    xs = [x.copy()]
     for i in range(1, n_steps + 1):
         states.add(tuple(mesh.contact(t[i : i + 1])[0]))
-        K_hat = K_at(i) + a0 * M + a1 * C
-        F_hat = f_at(i) + M @ (a0 * x + a2 * v + a3 * a) + C @ (a1 * x + a4 * v + a5 * a)
+        k = step_average_stiffness(mesh, t[i - 1], t[i])
+        a = np.linalg.solve(M, f_of(i - 1, k) - C @ v - K_of(k) @ x)
+        K_hat = K_of(k) + a0 * M + a1 * C
+        F_hat = f_of(i, k) + M @ (a0 * x + a2 * v + a3 * a) + C @ (a1 * x + a4 * v + a5 * a)
         xn = np.linalg.solve(K_hat, F_hat)
         an = a0 * (xn - x) - a2 * v - a3 * a
         v = v + dt * ((1 - gamma) * a + gamma * an)
@@ -264,6 +281,19 @@ def test_continuation_is_exact():
     second = integrate(M, C, K, F[200:], 1e-3, 200, **first.continuation())
     np.testing.assert_array_equal(second.displacement, whole.displacement[200:])
     assert second.time[0] == pytest.approx(0.2) and second.t_final == pytest.approx(0.4)
+
+
+def test_continuation_through_mesh_switches_is_exact():
+    n, m = 10, 3
+    M, C, K, rng = random_system(n, seed=12)
+    mesh = random_mesh(n, m, rng, te=1e-5)
+    F = rng.normal(size=(401, n))
+    whole = integrate(M, C, K, F, 7e-4, 400, mesh=mesh)
+    for split in range(180, 200):  # some of these end inside a switching step
+        first = integrate(M, C, K, F[: split + 1], 7e-4, split, mesh=mesh)
+        second = integrate(M, C, K, F[split:], 7e-4, 400 - split, mesh=mesh, **first.continuation())
+        np.testing.assert_allclose(second.displacement[-1], whole.displacement[-1], rtol=1e-11,
+                                   atol=1e-14 * np.abs(whole.displacement).max())
 
 
 def test_initial_acceleration_two_dof_analytic():

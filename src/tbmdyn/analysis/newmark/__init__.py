@@ -13,8 +13,12 @@ The mesh stiffness is a rectangular wave: mesh ``j`` is in double-tooth contact 
 contact state (a bitmask over the meshes) is a function of time alone and takes at most ``2 m``
 distinct values, so the integrator caches one explicit inverse of the effective stiffness
 ``K_hat = K(t) + a0 M + a1 C`` per contact state that actually occurs (built lazily, between
-chunks of steps) together with the state's constant parametric force. The time-varying stiffness
-is therefore treated exactly: no lag, no per-step re-assembly, no per-step factorization.
+chunks of steps) together with the state's constant parametric force: no lag, no per-step
+re-assembly, no per-step factorization. A mesh that switches inside a step uses its stiffness
+averaged over the step (the fraction of the step in double contact, from the exact switch
+instants), applied as a Woodbury correction of the end state's cached inverse; the step starts
+from the acceleration consistent with that stiffness. This keeps the scheme second order in dt
+(snapping the switch to the step end made it first order; docs/model.md §4).
 
 Newmark in the standard form (the source paper's Eqs. 23-27 swap beta and gamma)::
 

@@ -110,7 +110,8 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
     F = force_rows(i_start, i_stop)
     terms = [m.chunk_terms(t0, dt, i_start, i_stop) for m in models]
     for b, m in enumerate(models):
-        A[b] = m.initial_acceleration(F[b if F.shape[0] > 1 else 0, 0], int(terms[b][0][0]), terms[b][1], t0)
+        A[b] = m.initial_acceleration(F[b if F.shape[0] > 1 else 0, 0], int(terms[b][0][0]), terms[b][3], t0)
+    kprev, eprev = packed.carried()
     out_x[:, 0] = X
     out_v[:, 0] = V
     if store_acceleration:
@@ -121,18 +122,19 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
 
     while True:
         k_first = 1 if i_start == 0 else 0
-        slots, te = packed.terms(terms)
-        kinv_t, fstate = packed.states()
+        slots, kstep, nsw, te = packed.terms(terms)
+        kinv_t, fstate, kstate, ug, gug = packed.states()
         failed = np.full(B, -1, np.int64)
         p = packed
         newmark_chunk(X, V, A, F, k_first, i_start, slots, kinv_t, fstate, te, p.use_te, p.gvec, p.n_mesh,
                        p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense, p.c_rows,
                        p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v, out_a,
-                       store_acceleration, wk, failed, steps_outer)
+                       store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug, p.minv_g,
+                       p.preload, kprev, eprev)
         if np.any(failed >= 0):  # the earliest failure (lowest system index on a tie)
             b = int(np.argmin(np.where(failed >= 0, failed, np.iinfo(np.int64).max)))
             k = int(failed[b])
-            slots_b, te_b = terms[b]
+            slots_b, _, _, te_b = terms[b]
             raise fail(b, i_start + k, models[b].replay(
                 X[b], V[b], A[b], F[b if F.shape[0] > 1 else 0, k], int(slots_b[k]),
                 te_b[k] if models[b].use_te else te_b, co, dt, gamma))
@@ -149,7 +151,8 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         time=t0 + idx * dt, displacement=out_x[b], velocity=out_v[b],
         acceleration=out_a[b] if store_acceleration else None, x_final=X[b].copy(), v_final=V[b].copy(),
         a_final=A[b].copy(), t_final=t0 + n_steps * dt, steps=n_steps, factorizations=models[b].cache.count,
-        step_indices=idx) for b in range(B)]
+        step_indices=idx, mesh_stiffness_final=kprev[b, : models[b].n_mesh].copy() if models[b].n_mesh else None)
+        for b in range(B)]
 
 
 def _coefficients(beta: float, gamma: float, dt: float) -> tuple[float, ...]:
@@ -164,7 +167,8 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
               x0: np.ndarray | None = None, v0: np.ndarray | None = None,
               a0: np.ndarray | None = None, t0: float = 0.0, output_every: int = 1,
               chunk_steps: int = 65536, store_acceleration: bool = False,
-              on_chunk: Callable[[int, int], None] | None = None) -> NewmarkResult:
+              on_chunk: Callable[[int, int], None] | None = None,
+              mesh_stiffness0: np.ndarray | None = None) -> NewmarkResult:
     """Integrate ``M y'' + C y' + K(t) y = f(t) (+ mesh forcing)`` with Newmark-beta.
 
     Args:
@@ -190,6 +194,11 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
             the result.
         store_acceleration: also keep the acceleration of the output steps.
         on_chunk: progress callback ``on_chunk(done_steps, n_steps)`` after each chunk.
+        mesh_stiffness0: ``(m,)`` the mesh stiffness ``a0`` is consistent with (default: the
+            contact state at ``t0``); :meth:`NewmarkResult.continuation` passes the last step's.
+
+    Mesh switching: a mesh that switches inside a step uses its time average over the step
+    (docs/model.md §4), which keeps the scheme second order.
 
     Returns:
         :class:`NewmarkResult`.
@@ -198,7 +207,7 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         ValueError: bad inputs (shapes, symmetry, dt, beta/gamma, non-finite force, singular K_hat).
         NonFiniteResponse: the state became NaN/inf; carries ``dof_index`` and ``time``.
     """
-    model = SystemModel(M, C, K_base, mesh, x0, v0, a0)
+    model = SystemModel(M, C, K_base, mesh, x0, v0, a0, mesh_stiffness0)
     settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
     return _integrate([model], force, **settings, store_acceleration=store_acceleration, on_chunk=on_chunk,
                       batch=False)[0]

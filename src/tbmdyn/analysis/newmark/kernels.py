@@ -13,30 +13,67 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=False, nogil=True)
+def cycles_high(u, duty):
+    """Mesh periods spent in double contact over ``[0, u]`` (u in periods): ``floor(u) d + min(frac u, d)``."""
+    fl = math.floor(u)
+    return fl * duty + min(u - fl, duty)
+
+
+@njit(cache=True, fastmath=False, nogil=True)
 def contact_slots(t0, dt, i_start, freq, phase, duty, k_high, k_low, te_amp, known, n_known,
-                   k_begin, slots, te):
-    """Contact-state slot (and TE coefficient) of steps ``i_start + k``, ``k >= k_begin``.
+                   k_begin, slots, kstep, nsw, te):
+    """Contact-state slot, step stiffness and TE of steps ``i_start + k``, ``k >= k_begin``.
 
     Mesh ``j`` is in double contact iff ``frac(freq t + phase_j) < duty_j``, ``t = t0 + i dt``
-    (the same floating-point operations as :meth:`MeshVariation.contact`). The state's bitmask
-    is looked up in ``known[:n_known]`` (slot = position). Returns ``(-1, 0)`` when every row is
-    filled, else ``(k, code)`` for the first row whose state is not known yet.
+    (the same floating-point operations as :meth:`MeshVariation.contact`). The state at the
+    step's end ``t_i`` is looked up in ``known[:n_known]`` (slot = position). ``kstep[k, j]`` is
+    mesh j's stiffness in step ``i - 1 -> i``: its time average over the step (the fraction of
+    the step in double contact, from the exact switch instants) when the mesh switches inside
+    the step, else the state's value exactly (step 0: the state at ``t0``). ``nsw[k]`` counts
+    the meshes whose step stiffness differs from the end state's; ``te[k, j]`` is the
+    transmission error ``e_j(t_i)`` (when ``te`` has columns). Returns ``(-1, 0)`` when every row
+    is filled, else ``(k, code)`` for the first row whose state is not known yet.
     """
     nm = phase.shape[0]
     use_te = te.shape[0] > 0
     last = 0
+    u_prev = np.empty(nm)  # u, floor(u), floor(u - d) of the previous row's time
+    f_prev = np.empty(nm)
+    fd_prev = np.empty(nm)
+    for j in range(nm):
+        up = (t0 + float(i_start + k_begin - 1) * dt) * freq + phase[j]
+        u_prev[j] = up
+        f_prev[j] = math.floor(up)
+        fd_prev[j] = math.floor(up - duty[j])
     for k in range(k_begin, slots.shape[0]):
-        t = t0 + float(i_start + k) * dt
+        i = i_start + k
+        t = t0 + float(i) * dt
         code = 0
+        count = 0
         for j in range(nm):
             uj = t * freq + phase[j]
-            fr = uj - math.floor(uj)
+            fl = math.floor(uj)
+            fld = math.floor(uj - duty[j])
+            fr = uj - fl
             high = fr < duty[j]
             if high:
                 code |= 1 << j
+            kj = k_high[j] if high else k_low[j]
+            if i > 0 and (fl != f_prev[j] or fld != fd_prev[j]):
+                up = u_prev[j]
+                if uj > up:
+                    share = (cycles_high(uj, duty[j]) - cycles_high(up, duty[j])) / (uj - up)
+                    share = min(1.0, max(0.0, share))
+                    kj = k_low[j] + share * (k_high[j] - k_low[j])
+                if kj != (k_high[j] if high else k_low[j]):
+                    count += 1
+            u_prev[j] = uj
+            f_prev[j] = fl
+            fd_prev[j] = fld
+            kstep[k, j] = kj
             if use_te:
-                kj = k_high[j] if high else k_low[j]
-                te[k, j] = kj * (te_amp * math.sin(2.0 * math.pi * fr))
+                te[k, j] = te_amp * math.sin(2.0 * math.pi * fr)
+        nsw[k] = count
         if n_known > 0 and known[last] == code:
             slots[k] = last
             continue
@@ -50,6 +87,34 @@ def contact_slots(t0, dt, i_start, freq, phase, duty, k_high, k_low, te_amp, kno
         last = found
         slots[k] = found
     return -1, 0
+
+
+@njit(cache=True, fastmath=False, nogil=True, boundscheck=False)
+def solve_small(S, r, rhs):
+    """Solve ``S[:r, :r] y = rhs[:r]`` in place (Gaussian elimination, partial pivoting)."""
+    for c in range(r):
+        piv = c
+        for q in range(c + 1, r):
+            if abs(S[q, c]) > abs(S[piv, c]):
+                piv = q
+        if piv != c:
+            for q in range(r):
+                tmp = S[c, q]
+                S[c, q] = S[piv, q]
+                S[piv, q] = tmp
+            tmp = rhs[c]
+            rhs[c] = rhs[piv]
+            rhs[piv] = tmp
+        for q in range(c + 1, r):
+            f = S[q, c] / S[c, c]
+            for e in range(c, r):
+                S[q, e] -= f * S[c, e]
+            rhs[q] -= f * rhs[c]
+    for c in range(r - 1, -1, -1):
+        acc = rhs[c]
+        for e in range(c + 1, r):
+            acc -= S[c, e] * rhs[e]
+        rhs[c] = acc / S[c, c]
 
 
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False, inline="always")
@@ -92,10 +157,10 @@ def axpy_matvec(At, y, out):
 
 
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False)
-def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_coef, use_te, gvec, n_mesh,
+def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_te, gvec, n_mesh,
                    m_diag, m_off, m_ptr, m_idx, m_val, c_diag, c_dense, use_c_dense, c_rows, c_ptr, c_idx, c_val,
                    c0, c1, c2, c3, c4, c5, dt, gamma, out_every, out_x, out_v, out_a, store_a, wk, failed,
-                   steps_outer):
+                   steps_outer, kstep, nsw, kstate, ug, gug, minv_g, preload, kprev, eprev):
     """Advance the states (X, V, A) of ``B`` systems in place through rows ``k_first ..`` of a chunk.
 
     Every per-system array has a leading axis ``b`` (one system: a batch of one). Row ``k`` of
@@ -110,6 +175,15 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_coef, us
     ``failed[b]`` (-1 on entry) receives the chunk row of system ``b``'s first step whose new
     state is not finite; that system then stops (holding the state of the step before), the
     others go on.
+
+    Mesh switching (docs/model.md §4): step ``k`` uses the meshes' step stiffness ``kstep[b, k]``
+    (time averages over the step where a mesh switches inside it). The acceleration the step
+    starts from is first made consistent with it (a rank-one change per mesh whose stiffness
+    differs from ``kprev``: ``a -= M^-1 g_j dk (g_j.x + p_j - e_j)``), and ``K_hat`` of the end
+    state (the cached inverse of slot ``s``) is corrected for the ``nsw[b, k]`` switching meshes
+    by the Woodbury identity with the cached ``ug[b, s, j] = K_hat_s^-1 g_j`` and
+    ``gug[b, s] = G K_hat_s^-1 G^T``. ``kprev``/``eprev`` carry each mesh's stiffness and TE of the
+    last step from chunk to chunk.
     """
     n_sys = X.shape[0]
     n = X.shape[1]
@@ -120,6 +194,11 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_coef, us
     fh = wk[2]
     xn = wk[3]
     g1 = 1.0 - gamma
+    m_cap = gvec.shape[1]
+    sw = np.empty(m_cap, np.int64)
+    swd = np.empty(m_cap)
+    smat = np.empty((m_cap, m_cap))
+    srhs = np.empty(m_cap)
     next_out = np.full(n_sys, (step0 + k_first + out_every - 1) // out_every * out_every)  # next kept step
     for p in range(n_rows if steps_outer else n_sys):
         for q in range(n_sys if steps_outer else n_rows):
@@ -129,6 +208,18 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_coef, us
                 continue
             s = slots[b, k]
             fb = b if f_per_system else 0
+            nmb = n_mesh[b]
+            # the start acceleration consistent with this step's mesh stiffness
+            for j in range(nmb):
+                dk = kstep[b, k, j] - kprev[b, j]
+                if dk != 0.0:
+                    acc = preload[b, j] - eprev[b, j]
+                    for i in range(n):
+                        acc += gvec[b, j, i] * X[b, i]
+                    acc *= dk
+                    for i in range(n):
+                        A[b, i] -= acc * minv_g[b, j, i]
+                    kprev[b, j] = kstep[b, k, j]
             # F_hat = F + f_state + M w + C u (+ TE force)
             for i in range(n):
                 xi = X[b, i]
@@ -165,14 +256,41 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_coef, us
                     fh[c_rows[b, sl, 2]] += a2
                     fh[c_rows[b, sl, 3]] += a3
             if use_te[b]:
-                for j in range(n_mesh[b]):
-                    cj = te_coef[b, k, j]
+                for j in range(nmb):
+                    cj = kstep[b, k, j] * te_e[b, k, j]
                     for i in range(n):
                         fh[i] += cj * gvec[b, j, i]
+            r = 0
+            if nsw[b, k] > 0:  # meshes switching inside the step: parametric force of the average
+                for j in range(nmb):
+                    dk = kstep[b, k, j] - kstate[b, s, j]
+                    if dk != 0.0:
+                        sw[r] = j
+                        swd[r] = dk
+                        r += 1
+                        cj = dk * preload[b, j]
+                        for i in range(n):
+                            fh[i] -= cj * gvec[b, j, i]
             # x_{n+1} = K_hat^-1 F_hat
             for i in range(n):
                 xn[i] = 0.0
             axpy_matvec(kinv_t[b, s], fh, xn)
+            if r > 0:  # Woodbury: (K_hat_s + G_S D G_S^T)^-1 F_hat
+                for p1 in range(r):
+                    ja = sw[p1]
+                    acc = 0.0
+                    for i in range(n):
+                        acc += gvec[b, ja, i] * xn[i]
+                    srhs[p1] = swd[p1] * acc
+                    for p2 in range(r):
+                        smat[p1, p2] = swd[p1] * gug[b, s, ja, sw[p2]]
+                    smat[p1, p1] += 1.0
+                solve_small(smat, r, srhs)
+                for p1 in range(r):
+                    cj = srhs[p1]
+                    ja = sw[p1]
+                    for i in range(n):
+                        xn[i] -= cj * ug[b, s, ja, i]
             good = True
             for i in range(n):  # w, u are free now: they take the new a, v
                 xi = xn[i]
@@ -188,6 +306,9 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_coef, us
                 X[b, i] = xn[i]
                 V[b, i] = u[i]
                 A[b, i] = w[i]
+            if use_te[b]:
+                for j in range(nmb):
+                    eprev[b, j] = te_e[b, k, j]
             if step0 + k == next_out[b]:
                 r = next_out[b] // out_every
                 next_out[b] += out_every

@@ -128,34 +128,42 @@ def first_bad_dof(stages: list[list[np.ndarray]]) -> int:
 
 
 class StateCache:
-    """Lazily built per-contact-state inverse of K_hat and parametric force."""
+    """Lazily built per-contact-state inverse of K_hat, parametric force, mesh stiffnesses and
+    the Woodbury terms ``K_hat^-1 g_j`` and ``G K_hat^-1 G^T`` of the switching correction."""
 
     def __init__(self, K_hat_base: np.ndarray, mesh: MeshVariation | None, n: int):
         self.K_hat_base = K_hat_base
         self.mesh = mesh
         self.n = n
+        self.m = 0 if mesh is None else mesh.n_meshes
         self.count = 0
         cap = 1 if mesh is None else 2 * mesh.n_meshes + 2
+        m1 = max(self.m, 1)
         self.known = np.zeros(cap, np.int64)  # contact-state bitmask of each slot
         self.kinv_t = np.zeros((cap, n, n))  # transpose of K_hat^-1 of each slot
         self.fstate = np.zeros((cap, n))  # parametric force -sum_j dk_j p_j g_j of each slot
+        self.kstate = np.zeros((cap, m1))  # each mesh's stiffness in the slot's state
+        self.ug = np.zeros((cap, m1, n))  # K_hat^-1 g_j
+        self.gug = np.zeros((cap, m1, m1))  # g_i^T K_hat^-1 g_j
 
     def add(self, code: int) -> int:
         """Invert K_hat of contact state ``code`` into a new slot; returns the slot."""
         slot = self.count
         if slot == self.kinv_t.shape[0]:
             grow = self.kinv_t.shape[0]
-            self.known = np.concatenate([self.known, np.zeros(grow, np.int64)])
-            self.kinv_t = np.concatenate([self.kinv_t, np.zeros((grow, self.n, self.n))])
-            self.fstate = np.concatenate([self.fstate, np.zeros((grow, self.n))])
+            for name in ("known", "kinv_t", "fstate", "kstate", "ug", "gug"):
+                arr = getattr(self, name)
+                setattr(self, name, np.concatenate([arr, np.zeros((grow, *arr.shape[1:]), arr.dtype)]))
         K_hat = self.K_hat_base.copy()
         mesh = self.mesh
         if mesh is not None and mesh.n_meshes:
             bits = ((code >> np.arange(mesh.n_meshes)) & 1).astype(bool)
-            dk = np.where(bits, mesh.k_high, mesh.k_low) - mesh.k_mean
+            k_state = np.where(bits, mesh.k_high, mesh.k_low)
+            dk = k_state - mesh.k_mean
             g = mesh.vectors
             K_hat += g.T @ (dk[:, None] * g)
             self.fstate[slot] = -(dk * mesh.preload) @ g
+            self.kstate[slot] = k_state
         try:
             inv = np.linalg.inv(K_hat)
         except np.linalg.LinAlgError:
@@ -164,6 +172,9 @@ class StateCache:
         if not np.all(np.isfinite(inv)):
             raise ValueError(f"K_hat is numerically singular in contact state {code:#x}")
         self.kinv_t[slot] = inv.T
+        if mesh is not None and mesh.n_meshes:
+            self.ug[slot] = (inv @ mesh.vectors.T).T
+            self.gug[slot] = mesh.vectors @ self.ug[slot].T
         self.known[slot] = code
         self.count += 1
         return slot
@@ -174,7 +185,8 @@ class SystemModel:
     the initial state and (after :meth:`start`) the per-contact-state cache."""
 
     def __init__(self, M: object, C: object, K_base: object, mesh: MeshVariation | None,
-                 x0: np.ndarray | None, v0: np.ndarray | None, a0: np.ndarray | None):
+                 x0: np.ndarray | None, v0: np.ndarray | None, a0: np.ndarray | None,
+                 k0: np.ndarray | None = None):
         Md = dense_matrix(M, "M")
         n = Md.shape[0]
         Cd = dense_matrix(C, "C")
@@ -219,6 +231,12 @@ class SystemModel:
         self.n_mesh = 0 if mesh is None else mesh.n_meshes
         self.gvec = np.zeros((0, n)) if mesh is None else np.array(mesh.vectors)
         self.no_te = np.zeros((0, max(self.n_mesh, 1)))
+        self.minv_g = (np.zeros((0, n)) if mesh is None else
+                       (mesh.vectors / m_diag if self.m_is_diag else np.linalg.solve(Md, mesh.vectors.T).T))
+        self.preload = np.zeros(0) if mesh is None else np.array(mesh.preload)
+        self.k0 = None if mesh is None or k0 is None else as_float_array(k0, "mesh_stiffness0", (mesh.n_meshes,))
+        self.kprev = np.zeros(max(self.n_mesh, 1))  # the mesh stiffness the acceleration is consistent with
+        self.eprev = np.zeros(max(self.n_mesh, 1))  # the TE at the last step
         self.cache: StateCache | None = None
 
     def start(self, c0: float, c1: float) -> None:
@@ -227,33 +245,47 @@ class SystemModel:
         if self.mesh is None:
             self.cache.add(0)
 
-    def chunk_terms(self, t0: float, dt: float, i_start: int, i_stop: int) -> tuple[np.ndarray, np.ndarray]:
-        """Per-step contact-state slots and TE coefficients for steps i_start..i_stop-1."""
+    def chunk_terms(self, t0: float, dt: float, i_start: int, i_stop: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per-step contact-state slots, step stiffnesses, switching counts and TE values for steps
+        i_start..i_stop-1 (:func:`contact_slots`)."""
         mesh, cache = self.mesh, self.cache
+        rows = i_stop - i_start
         if mesh is None:
-            return np.zeros(i_stop - i_start, np.int64), self.no_te
-        slots = np.empty(i_stop - i_start, np.int64)
-        te = np.empty((i_stop - i_start, self.n_mesh)) if self.use_te else self.no_te
+            return (np.zeros(rows, np.int64), np.zeros((rows, 1)), np.zeros(rows, np.int64), self.no_te)
+        slots = np.empty(rows, np.int64)
+        kstep = np.empty((rows, self.n_mesh))
+        nsw = np.empty(rows, np.int64)
+        te = np.empty((rows, self.n_mesh)) if self.use_te else self.no_te
         k = 0
         while True:
             k, code = contact_slots(t0, dt, i_start, mesh.frequency_hz, mesh.phase, mesh.duty,
                                      mesh.k_high, mesh.k_low, mesh.te_amplitude, cache.known,
-                                     cache.count, k, slots, te)
+                                     cache.count, k, slots, kstep, nsw, te)
             if k < 0:
-                return slots, te
+                return slots, kstep, nsw, te
             cache.add(code)
 
     def initial_acceleration(self, f0: np.ndarray, slot: int, te: np.ndarray, t0: float) -> np.ndarray:
-        """``a0`` if given, else ``M^-1 (f(t0) + f_mesh(t0) - C v0 - K(t0) x0)``."""
+        """``a0`` if given, else ``M^-1 (f(t0) + f_mesh(t0) - C v0 - K(t0) x0)``.
+
+        Sets the mesh stiffness the acceleration is consistent with (``kprev``): the state at
+        ``t0``, or ``mesh_stiffness0`` when continuing a run.
+        """
+        mesh, x = self.mesh, self.x
+        if mesh is not None:
+            k_t0 = mesh.stiffness_at(np.array([t0]))[0]
+            self.kprev[: self.n_mesh] = k_t0 if self.k0 is None else self.k0
+            if self.use_te:
+                self.eprev[: self.n_mesh] = te[0]
         if self.a0 is not None:
             return self.a0.copy()
-        mesh, x = self.mesh, self.x
         rhs = f0 + self.cache.fstate[slot] - self.C @ self.v - self.K @ x
         if mesh is not None:
-            dk = mesh.stiffness_at(np.array([t0]))[0] - mesh.k_mean
+            dk = k_t0 - mesh.k_mean
             rhs -= mesh.vectors.T @ (dk * (mesh.vectors @ x))
             if self.use_te:
-                rhs += mesh.vectors.T @ te[0]
+                rhs += mesh.vectors.T @ (k_t0 * te[0])
         return np.linalg.solve(self.M, rhs) if not self.m_is_diag else rhs / self.m_diag
 
     def replay(self, x: np.ndarray, v: np.ndarray, a: np.ndarray, frow: np.ndarray, slot: int,
@@ -267,7 +299,7 @@ class SystemModel:
             u = c1 * x + c4 * v + c5 * a
             fh = frow + self.cache.fstate[slot] + sparse.csr_matrix(self.M) @ w + sparse.csr_matrix(self.C) @ u
             if self.use_te:
-                fh = fh + sparse.csr_matrix(self.gvec.T) @ te_row
+                fh = fh + sparse.csr_matrix(self.gvec.T) @ (self.cache.kstate[slot, : self.n_mesh] * te_row)
             xn = self.cache.kinv_t[slot].T @ fh
             an = c0 * (xn - x) - c2 * v - c3 * a
             vn = v + dt * ((1.0 - gamma) * a + gamma * an)
@@ -308,6 +340,11 @@ class PackedSystems:
         for b, m in enumerate(models):
             self.gvec[b, : m.n_mesh] = m.gvec
         self.use_te = np.array([m.use_te for m in models])
+        self.minv_g = np.zeros((len(models), self.m_max, n))
+        self.preload = np.zeros((len(models), self.m_max))
+        for b, m in enumerate(models):
+            self.minv_g[b, : m.n_mesh] = m.minv_g
+            self.preload[b, : m.n_mesh] = m.preload
         self._counts: list[int] = []
 
     @staticmethod
@@ -318,30 +355,48 @@ class PackedSystems:
         return (ptr, np.ascontiguousarray(np.concatenate([idx for _, idx, _ in parts])),
                 np.ascontiguousarray(np.concatenate([val for _, _, val in parts])))
 
-    def states(self) -> tuple[np.ndarray, np.ndarray]:
-        """``kinv_t (B, cap, n, n)`` and ``fstate (B, cap, n)`` of the caches as they are now."""
+    def states(self) -> tuple[np.ndarray, ...]:
+        """``kinv_t (B, cap, n, n)``, ``fstate (B, cap, n)``, ``kstate (B, cap, m)``,
+        ``ug (B, cap, m, n)`` and ``gug (B, cap, m, m)`` of the caches as they are now."""
+        names = ("kinv_t", "fstate", "kstate", "ug", "gug")
         if len(self.models) == 1:
             cache = self.models[0].cache
-            return cache.kinv_t[None], cache.fstate[None]
+            return tuple(getattr(cache, name)[None] for name in names)
         counts = [m.cache.count for m in self.models]
         if counts != self._counts:
             cap = max(counts)
-            n = self.models[0].n
-            self.kinv_t = np.zeros((len(self.models), cap, n, n))
-            self.fstate = np.zeros((len(self.models), cap, n))
-            for b, m in enumerate(self.models):
-                self.kinv_t[b, : m.cache.count] = m.cache.kinv_t[: m.cache.count]
-                self.fstate[b, : m.cache.count] = m.cache.fstate[: m.cache.count]
+            n, mm = self.models[0].n, self.m_max
+            shapes = {"kinv_t": (n, n), "fstate": (n,), "kstate": (mm,), "ug": (mm, n), "gug": (mm, mm)}
+            self._states = {}
+            for name in names:
+                arr = np.zeros((len(self.models), cap, *shapes[name]))
+                for b, m in enumerate(self.models):
+                    part = getattr(m.cache, name)[: m.cache.count]
+                    arr[b, : m.cache.count][(..., *(slice(0, d) for d in part.shape[1:]))] = part
+                self._states[name] = arr
             self._counts = counts
-        return self.kinv_t, self.fstate
+        return tuple(self._states[name] for name in names)
 
-    def terms(self, terms: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-        """Slots ``(B, rows)`` and TE coefficients ``(B, rows | 0, m)`` of one chunk."""
+    def terms(self, terms: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+        """Slots ``(B, rows)``, step stiffnesses ``(B, rows, m)``, switching counts ``(B, rows)``
+        and TE values ``(B, rows | 0, m)`` of one chunk."""
         if len(terms) == 1:
-            return terms[0][0][None], terms[0][1][None]
-        slots = np.stack([s for s, _ in terms])
-        te = np.zeros((len(terms), slots.shape[1] if self.use_te.any() else 0, self.m_max))
-        for b, (_, t) in enumerate(terms):
+            return tuple(part[None] for part in terms[0])
+        slots = np.stack([t[0] for t in terms])
+        rows = slots.shape[1]
+        kstep = np.zeros((len(terms), rows, self.m_max))
+        te = np.zeros((len(terms), rows if self.use_te.any() else 0, self.m_max))
+        for b, t in enumerate(terms):
+            kstep[b, :, : t[1].shape[1]] = t[1]
             if self.use_te[b]:
-                te[b, :, : t.shape[1]] = t
-        return slots, te
+                te[b, :, : t[3].shape[1]] = t[3]
+        return slots, kstep, np.stack([t[2] for t in terms]), te
+
+    def carried(self) -> tuple[np.ndarray, np.ndarray]:
+        """``kprev``, ``eprev`` (B, m): the mesh stiffness and TE each system's state is consistent with."""
+        kprev = np.zeros((len(self.models), self.m_max))
+        eprev = np.zeros((len(self.models), self.m_max))
+        for b, m in enumerate(self.models):
+            kprev[b, : m.n_mesh] = m.kprev[: m.n_mesh]
+            eprev[b, : m.n_mesh] = m.eprev[: m.n_mesh]
+        return kprev, eprev

@@ -187,11 +187,16 @@ class NewmarkResult:
     steps: int
     factorizations: int
     step_indices: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
+    mesh_stiffness_final: np.ndarray | None = field(repr=False, default=None)
 
     def continuation(self) -> dict[str, object]:
-        """Keyword arguments ``x0, v0, a0, t0`` that continue this run in :func:`integrate`."""
-        return {"x0": self.x_final.copy(), "v0": self.v_final.copy(), "a0": self.a_final.copy(),
-                "t0": self.t_final}
+        """Keyword arguments ``x0, v0, a0, t0`` (and ``mesh_stiffness0``, the last step's mesh
+        stiffness ``a_final`` is consistent with) that continue this run in :func:`integrate`."""
+        out: dict[str, object] = {"x0": self.x_final.copy(), "v0": self.v_final.copy(),
+                                  "a0": self.a_final.copy(), "t0": self.t_final}
+        if self.mesh_stiffness_final is not None:
+            out["mesh_stiffness0"] = self.mesh_stiffness_final.copy()
+        return out
 
 
 
