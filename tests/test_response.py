@@ -110,7 +110,8 @@ def test_netcdf_layout_and_summary_json(tmp_path):
 
 
 def test_summary_statistics_by_hand():
-    res = api.simulate(load_machine(), duration=0.2, dt=1e-4)
+    # every step kept: the full-rate summary is that of the samples (decimated: tests/test_decimation.py)
+    res = api.simulate(load_machine(), duration=0.2, dt=1e-4, output_every=1)
     table = res.summary(transient=0.05)
     x = res.select("center.z")["center.z"].to_numpy()[res.time >= 0.05 - 1e-12]
     assert table.loc["center.z", "rms"] == pytest.approx(np.std(x))

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from tbmdyn.analysis.forcing import generalized_load
-from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch
+from tbmdyn.analysis.newmark import BlockStats, MeshVariation, NonFiniteResponse, integrate, integrate_batch
 from tbmdyn.errors import InputError
 from tbmdyn.model.labels import LOAD_NAMES, bodies_of, display_unit, dofs_of, motor_dofs, parse_label, radial_dofs
 from tbmdyn.model.system import strain_energy_damping
@@ -114,6 +114,7 @@ class ResponseResult:
     static: np.ndarray
     force: np.ndarray | None
     attrs: dict[str, Any] = field(default_factory=dict)
+    block_stats: BlockStats | None = field(default=None, repr=False)
 
     @property
     def sample_interval(self) -> float:
@@ -153,20 +154,33 @@ class ResponseResult:
         return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(LOAD_NAMES))
 
     def summary(self, transient: float | None = None) -> pd.DataFrame:
-        """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad)."""
-        x = self.displacement[self.window(transient)]
-        return _stats(x, list(self.dofs))
+        """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad).
+
+        From every integration step after the transient (the full-rate statistics the kernel
+        accumulates, docs/model.md §9), not from the kept output samples; a result without them
+        (e.g. read back from a file) uses the samples.
+        """
+        window = self.window(transient)
+        if self.block_stats is None:
+            return _stats(self.displacement[window], list(self.dofs))
+        _, mean, rms, lo, hi = self.block_stats.window(window.start)
+        lo, hi = self.static + lo, self.static + hi
+        return pd.DataFrame({"mean": self.static + mean, "rms": rms, "p2p": hi - lo,
+                             "max_abs": np.maximum(np.abs(lo), np.abs(hi))},
+                            index=pd.Index(list(self.dofs), name="dof"))
 
     def body_summary(self, transient: float | None = None) -> pd.DataFrame:
         """Per body and component, in mm (translations) or mrad (rotations), with the radial
         magnitude of each body that has radial DOFs (:func:`tbmdyn.model.labels.radial_dofs`:
         ``sqrt(x^2 + y^2)``, a pinion's ``sqrt(h^2 + v^2)``, a split's ``|mu|``)."""
         x = self.displacement[self.window(transient)]
-        cols, labels = [x], list(self.dofs)
+        cols, labels = [], []
         for body, idx in _radial_columns(self.dofs).items():
             cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
             labels.append(f"{body}.radial")
-        frame = _stats(np.hstack(cols), labels)
+        radial = _stats(np.hstack(cols), labels) if cols else None
+        frame = pd.concat([self.summary(transient), radial]) if radial is not None else self.summary(transient)
+        labels = list(frame.index)
         scales, units = zip(*(display_unit(lb) for lb in labels), strict=True)
         frame = frame.mul(np.array(scales), axis=0)
         frame["unit"] = list(units)
@@ -336,7 +350,8 @@ def load_signature(tbm: TBMModel, seed: int | None = None) -> dict[str, Any]:
     sig: dict[str, Any] = {"loads": machine.loads.model_dump(mode="json"),
                            "operation": machine.operation.model_dump(mode="json")}
     sig.update({f"cutterhead.{f}": getattr(machine.cutterhead, f) for f in LOAD_CUTTERHEAD_FIELDS})
-    sig.update({"dofs": list(tbm.dofs), "solver.beta": machine.solver.beta, "solver.gamma": machine.solver.gamma})
+    sig.update({"dofs": list(tbm.dofs), "solver.beta": machine.solver.beta, "solver.gamma": machine.solver.gamma,
+                "solver.output_filter": machine.solver.output_filter})
     return sig
 
 
@@ -477,7 +492,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
     n_steps = round(duration / dt)
     n = len(tbms[0].dofs)
     n_out = n_steps // output_every + 1
-    arrays = 3 if save_forces else 2
+    arrays = (3 if save_forces else 2) + 4  # + the full-rate statistics per output block
     need = n_out * n * 8 * arrays
     if need > MAX_OUTPUT_BYTES:
         raise InputError(f"the output would take {need / 1024**3:.1f} GiB "
@@ -526,11 +541,12 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
             r = runs[0]
             res = [integrate(r.tbm.matrices.M, r.C, r.K, force, dt, n_steps, mesh=r.mesh, beta=solver.beta,
                              gamma=solver.gamma, x0=r.y0, v0=np.zeros(n), output_every=output_every,
-                             chunk_steps=chunk_steps, on_chunk=on_progress)]
+                             chunk_steps=chunk_steps, on_chunk=on_progress, output_filter=solver.output_filter)]
         else:
             res = integrate_batch([(r.tbm.matrices.M, r.C, r.K, r.mesh, r.y0, np.zeros(n)) for r in runs], force,
                                   dt, n_steps, beta=solver.beta, gamma=solver.gamma, output_every=output_every,
-                                  chunk_steps=chunk_steps, on_chunk=on_progress)
+                                  chunk_steps=chunk_steps, on_chunk=on_progress,
+                                  output_filter=solver.output_filter)
     except NonFiniteResponse as exc:
         which = "" if exc.system is None else f"machine {exc.system}: "
         dofs = tbms[exc.system or 0].dofs
@@ -550,8 +566,12 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
                  "tbmdyn_version": __version__, "dt": dt, "output_every": output_every,
                  "beta": solver.beta, "gamma": solver.gamma, "start": machine.solver.start,
                  "mesh_model": machine.drive.mesh_model, "speed_rpm": machine.operation.speed_rpm,
-                 "motor_mean_torque_nm": r.control.mean_torque, "factorizations": rb.factorizations}
+                 "motor_mean_torque_nm": r.control.mean_torque, "factorizations": rb.factorizations,
+                 "summary": "full-rate: every step after the transient", **rb.filter_attrs}
+        if not rb.filter_attrs:
+            attrs["output_filter"] = "none: every N-th step kept as it is" if output_every > 1 else "none"
         out.append(ResponseResult(time=rb.time, dofs=tuple(r.tbm.dofs), displacement=rb.displacement + r.x_s,
                                   velocity=rb.velocity, loads=keep_loads if b == 0 else keep_loads.copy(),
-                                  static=r.x_s, force=None if keep_force is None else keep_force[b], attrs=attrs))
+                                  static=r.x_s, force=None if keep_force is None else keep_force[b], attrs=attrs,
+                                  block_stats=rb.block_stats))
     return out

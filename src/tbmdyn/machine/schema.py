@@ -309,6 +309,8 @@ class Solver(Section):
     gamma: float = param(0.5, "[model §9 average acceleration]", "Newmark gamma", gt=0)
     start: Literal["static", "rest"] = param("static", "[model §9]", "initial state")
     output_every: int = param(10, "[assumed]", "keep every N-th step in the output", ge=1)
+    output_filter: Literal["fir", "none"] = param(
+        "fir", "[model §9]", "low-pass filter the output before keeping every N-th step (fir) or not (none)")
 
 
 class Machine(Section):

@@ -44,10 +44,11 @@ cutting loads of :func:`tbmdyn.analysis.response.simulate_models`.
 Units: SI throughout (s, m or rad, N or N*m, kg, N/m); rows of all arrays are time steps.
 """
 from tbmdyn.analysis.newmark.driver import integrate, integrate_batch
-from tbmdyn.analysis.newmark.problem import BatchSystem, MeshVariation, NewmarkResult, NonFiniteResponse
+from tbmdyn.analysis.newmark.problem import BatchSystem, BlockStats, MeshVariation, NewmarkResult, NonFiniteResponse
 
 __all__ = [
     "BatchSystem",
+    "BlockStats",
     "MeshVariation",
     "NewmarkResult",
     "NonFiniteResponse",

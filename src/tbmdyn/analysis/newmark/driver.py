@@ -8,6 +8,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from tbmdyn.analysis.newmark.decimate import FirDecimator, design
 from tbmdyn.analysis.newmark.kernels import newmark_chunk
 from tbmdyn.analysis.newmark.packing import (
     PackedSystems,
@@ -19,11 +20,15 @@ from tbmdyn.analysis.newmark.packing import (
 )
 from tbmdyn.analysis.newmark.problem import (
     BatchSystem,
+    BlockStats,
     ForceCallable,
     MeshVariation,
     NewmarkResult,
     NonFiniteResponse,
 )
+
+FILTER_BLOCK_STEPS = 4096
+"""Steps per kernel call when every step is kept for the anti-alias filter (bounds the buffer)."""
 
 
 def _settings(dt: object, n_steps: object, output_every: object, chunk_steps: object, beta: object,
@@ -47,7 +52,7 @@ def _settings(dt: object, n_steps: object, output_every: object, chunk_steps: ob
 def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable, *, dt: float, n_steps: int,
                beta: float, gamma: float, t0: float, output_every: int, chunk_steps: int,
                store_acceleration: bool, on_chunk: Callable[[int, int], None] | None, batch: bool,
-               steps_outer: bool = True) -> list[NewmarkResult]:
+               steps_outer: bool = True, output_filter: str = "none") -> list[NewmarkResult]:
     """Integrate ``models`` (same n) through one force; the single-system kernel when there is one.
 
     ``batch``: the force may also give one set of rows per system (leading axis B), and errors
@@ -87,12 +92,25 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
     out_a = np.empty((B, n_out if store_acceleration else 0, n))
     wk = np.empty((4, n))
     packed = PackedSystems(models)
+    st_sum = np.zeros((B, n_out, n))
+    st_sq = np.zeros((B, n_out, n))
+    st_min = np.full((B, n_out, n), np.inf)
+    st_max = np.full((B, n_out, n), -np.inf)
+    fir = design(output_every) if output_filter == "fir" and output_every > 1 else None
+    sub = FILTER_BLOCK_STEPS if fir is not None else chunk_steps
+    full = [np.empty((B, sub if fir is not None else 0, n)) for _ in range(3)]
+    if fir is None or not store_acceleration:
+        full[2] = np.empty((B, 0, n))
+    decimators = [] if fir is None else [
+        [FirDecimator(fir, n_steps, out[b]) for out in (out_x, out_v, out_a) if out.shape[1]] for b in range(B)]
 
     def fail(b: int, step: int, stages: list[list[np.ndarray]]) -> NonFiniteResponse:
         """The exception for a non-finite state of system ``b`` at ``step`` (its state: ``step - 1``)."""
         dof = first_bad_dof(stages)
         t_bad = t0 + step * dt
         rows = (step - 1) // output_every + 1
+        if decimators:  # the filtered rows written so far
+            rows = min(rows, decimators[b][0].next_row)
         partial = NewmarkResult(
             time=t0 + np.arange(rows) * output_every * dt, displacement=out_x[b, :rows],
             velocity=out_v[b, :rows], acceleration=out_a[b, :rows] if store_acceleration else None,
@@ -119,6 +137,13 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
     for b in range(B):
         if not np.all(np.isfinite(A[b])):
             raise fail(b, 0, [[A[b]]])
+    st_sum[:, 0] += X
+    st_sq[:, 0] += X * X
+    st_min[:, 0] = np.minimum(st_min[:, 0], X)
+    st_max[:, 0] = np.maximum(st_max[:, 0], X)
+    for b, decs in enumerate(decimators):
+        for dec, state in zip(decs, (X, V, A), strict=False):
+            dec.push(state[b][None])
 
     while True:
         k_first = 1 if i_start == 0 else 0
@@ -126,11 +151,20 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         kinv_t, fstate, kstate, ug, gug = packed.states()
         failed = np.full(B, -1, np.int64)
         p = packed
-        newmark_chunk(X, V, A, F, k_first, i_start, slots, kinv_t, fstate, te, p.use_te, p.gvec, p.n_mesh,
-                       p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense, p.c_rows,
-                       p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v, out_a,
-                       store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug, p.minv_g,
-                       p.preload, kprev, eprev)
+        rows = F.shape[1]
+        for k_lo in range(k_first, rows, sub):
+            k_hi = min(rows, k_lo + sub)
+            newmark_chunk(X, V, A, F, k_lo, i_start, slots, kinv_t, fstate, te, p.use_te, p.gvec, p.n_mesh,
+                           p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense,
+                           p.c_rows, p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v, out_a,
+                           store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug, p.minv_g,
+                           p.preload, kprev, eprev, k_hi, fir is not None, k_lo, *full, st_sum, st_sq, st_min,
+                           st_max)
+            if np.any(failed >= 0):
+                break
+            for b, decs in enumerate(decimators):
+                for dec, buf in zip(decs, full, strict=False):
+                    dec.push(buf[b, : k_hi - k_lo])
         if np.any(failed >= 0):  # the earliest failure (lowest system index on a tie)
             b = int(np.argmin(np.where(failed >= 0, failed, np.iinfo(np.int64).max)))
             k = int(failed[b])
@@ -146,12 +180,17 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         F = force_rows(i_start, i_stop)
         terms = [m.chunk_terms(t0, dt, i_start, i_stop) for m in models]
 
+    for decs in decimators:
+        for dec in decs:
+            dec.finish()
     idx = np.arange(n_out, dtype=np.int64) * output_every
     return [NewmarkResult(
         time=t0 + idx * dt, displacement=out_x[b], velocity=out_v[b],
         acceleration=out_a[b] if store_acceleration else None, x_final=X[b].copy(), v_final=V[b].copy(),
         a_final=A[b].copy(), t_final=t0 + n_steps * dt, steps=n_steps, factorizations=models[b].cache.count,
-        step_indices=idx, mesh_stiffness_final=kprev[b, : models[b].n_mesh].copy() if models[b].n_mesh else None)
+        step_indices=idx, mesh_stiffness_final=kprev[b, : models[b].n_mesh].copy() if models[b].n_mesh else None,
+        block_stats=BlockStats(st_sum[b], st_sq[b], st_min[b], st_max[b], output_every, n_steps),
+        filter_attrs={} if fir is None else fir.describe(dt))
         for b in range(B)]
 
 
@@ -168,7 +207,7 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
               a0: np.ndarray | None = None, t0: float = 0.0, output_every: int = 1,
               chunk_steps: int = 65536, store_acceleration: bool = False,
               on_chunk: Callable[[int, int], None] | None = None,
-              mesh_stiffness0: np.ndarray | None = None) -> NewmarkResult:
+              mesh_stiffness0: np.ndarray | None = None, output_filter: str = "none") -> NewmarkResult:
     """Integrate ``M y'' + C y' + K(t) y = f(t) (+ mesh forcing)`` with Newmark-beta.
 
     Args:
@@ -196,6 +235,9 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         on_chunk: progress callback ``on_chunk(done_steps, n_steps)`` after each chunk.
         mesh_stiffness0: ``(m,)`` the mesh stiffness ``a0`` is consistent with (default: the
             contact state at ``t0``); :meth:`NewmarkResult.continuation` passes the last step's.
+        output_filter: ``"none"`` keeps every ``output_every``-th step as it is; ``"fir"``
+            low-pass filters every step (:mod:`tbmdyn.analysis.newmark.decimate`) before thinning.
+            Either way :attr:`NewmarkResult.block_stats` holds the full-rate statistics.
 
     Mesh switching: a mesh that switches inside a step uses its time average over the step
     (docs/model.md §4), which keeps the scheme second order.
@@ -210,14 +252,14 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     model = SystemModel(M, C, K_base, mesh, x0, v0, a0, mesh_stiffness0)
     settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
     return _integrate([model], force, **settings, store_acceleration=store_acceleration, on_chunk=on_chunk,
-                      batch=False)[0]
+                      batch=False, output_filter=_check_filter(output_filter))[0]
 
 
 def integrate_batch(systems: Sequence[BatchSystem | tuple | Mapping[str, object]],
                     force: np.ndarray | ForceCallable, dt: float, n_steps: int, *, beta: float = 0.25,
                     gamma: float = 0.5, t0: float = 0.0, output_every: int = 1, chunk_steps: int = 65536,
                     store_acceleration: bool = False, on_chunk: Callable[[int, int], None] | None = None,
-                    loop: str = "systems") -> list[NewmarkResult]:
+                    loop: str = "systems", output_filter: str = "none") -> list[NewmarkResult]:
     """Integrate several systems through the same force in one kernel: :func:`integrate` for each.
 
     The result of system ``b`` is bitwise that of ``integrate(M_b, C_b, K_base_b, force, ...,
@@ -267,4 +309,10 @@ def integrate_batch(systems: Sequence[BatchSystem | tuple | Mapping[str, object]
                              "systems of a batch share one force, so they need the same size")
     settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
     return _integrate(models, force, **settings, store_acceleration=store_acceleration, on_chunk=on_chunk,
-                      batch=True, steps_outer=loop == "steps")
+                      batch=True, steps_outer=loop == "steps", output_filter=_check_filter(output_filter))
+
+
+def _check_filter(output_filter: str) -> str:
+    if output_filter not in ("none", "fir"):
+        raise ValueError(f"output_filter: must be 'none' or 'fir', got {output_filter!r}")
+    return output_filter

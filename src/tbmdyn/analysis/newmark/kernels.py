@@ -160,7 +160,8 @@ def axpy_matvec(At, y, out):
 def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_te, gvec, n_mesh,
                    m_diag, m_off, m_ptr, m_idx, m_val, c_diag, c_dense, use_c_dense, c_rows, c_ptr, c_idx, c_val,
                    c0, c1, c2, c3, c4, c5, dt, gamma, out_every, out_x, out_v, out_a, store_a, wk, failed,
-                   steps_outer, kstep, nsw, kstate, ug, gug, minv_g, preload, kprev, eprev):
+                   steps_outer, kstep, nsw, kstate, ug, gug, minv_g, preload, kprev, eprev,
+                   k_stop, write_full, full_off, full_x, full_v, full_a, st_sum, st_sq, st_min, st_max):
     """Advance the states (X, V, A) of ``B`` systems in place through rows ``k_first ..`` of a chunk.
 
     Every per-system array has a leading axis ``b`` (one system: a batch of one). Row ``k`` of
@@ -184,11 +185,17 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_t
     by the Woodbury identity with the cached ``ug[b, s, j] = K_hat_s^-1 g_j`` and
     ``gug[b, s] = G K_hat_s^-1 G^T``. ``kprev``/``eprev`` carry each mesh's stiffness and TE of the
     last step from chunk to chunk.
+
+    Rows ``k_first .. k_stop - 1`` are advanced. Every step's displacement is added to the
+    full-rate statistics of its output block ``r = step // out_every`` (``st_sum``, ``st_sq``,
+    ``st_min``, ``st_max``, shape ``(B, n_out, n)``). With ``write_full`` every step's state goes
+    to ``full_x/v/a[b, k - full_off]`` (the caller filters and thins it) instead of the kept
+    rows of ``out_x/v/a``.
     """
     n_sys = X.shape[0]
     n = X.shape[1]
     f_per_system = F.shape[0] > 1
-    n_rows = F.shape[1] - k_first
+    n_rows = k_stop - k_first
     w = wk[0]
     u = wk[1]
     fh = wk[2]
@@ -309,7 +316,24 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_t
             if use_te[b]:
                 for j in range(nmb):
                     eprev[b, j] = te_e[b, k, j]
-            if step0 + k == next_out[b]:
+            r = (step0 + k) // out_every
+            for i in range(n):
+                xi = X[b, i]
+                st_sum[b, r, i] += xi
+                st_sq[b, r, i] += xi * xi
+                if xi < st_min[b, r, i]:
+                    st_min[b, r, i] = xi
+                if xi > st_max[b, r, i]:
+                    st_max[b, r, i] = xi
+            if write_full:
+                kf = k - full_off
+                for i in range(n):
+                    full_x[b, kf, i] = X[b, i]
+                    full_v[b, kf, i] = V[b, i]
+                if store_a:
+                    for i in range(n):
+                        full_a[b, kf, i] = A[b, i]
+            elif step0 + k == next_out[b]:
                 r = next_out[b] // out_every
                 next_out[b] += out_every
                 for i in range(n):

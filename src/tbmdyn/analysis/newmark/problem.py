@@ -165,6 +165,30 @@ class MeshVariation:
         return np.asarray(K_base, dtype=np.float64) + self.vectors.T @ (dk[:, None] * self.vectors)
 
 
+@dataclass(frozen=True)
+class BlockStats:
+    """Full-rate statistics of the displacement, per output block (docs/model.md §9).
+
+    Block ``r`` holds the steps ``r N .. min(r N + N - 1, n_steps)`` (``N = output_every``);
+    ``sum``, ``sumsq``, ``min``, ``max`` are ``(n_out, n)``. :meth:`window` combines the blocks
+    from output row ``start`` on: the statistics of every step from ``start * N`` to the end.
+    """
+
+    sum: np.ndarray
+    sumsq: np.ndarray
+    min: np.ndarray
+    max: np.ndarray
+    output_every: int
+    n_steps: int
+
+    def window(self, start: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(count, mean, rms about the mean, min, max)`` of the steps from row ``start`` on."""
+        count = self.n_steps + 1 - start * self.output_every
+        mean = self.sum[start:].sum(axis=0) / count
+        var = np.clip(self.sumsq[start:].sum(axis=0) / count - mean * mean, 0.0, None)
+        return count, mean, np.sqrt(var), self.min[start:].min(axis=0), self.max[start:].max(axis=0)
+
+
 @dataclass
 class NewmarkResult:
     """Output of :func:`integrate`.
@@ -188,6 +212,8 @@ class NewmarkResult:
     factorizations: int
     step_indices: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, np.int64))
     mesh_stiffness_final: np.ndarray | None = field(repr=False, default=None)
+    block_stats: BlockStats | None = field(repr=False, default=None)
+    filter_attrs: dict = field(repr=False, default_factory=dict)
 
     def continuation(self) -> dict[str, object]:
         """Keyword arguments ``x0, v0, a0, t0`` (and ``mesh_stiffness0``, the last step's mesh
