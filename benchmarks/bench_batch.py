@@ -48,7 +48,7 @@ def _system(tbm):
     x_s = np.linalg.lstsq(K, np.full(K.shape[0], 1e3), rcond=None)[0]
     mesh = nm.MeshVariation.rectangular(
         tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=tbm.derived.mesh_frequency_hz,
-        contact_ratio=drive.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
+        contact_ratio=tbm.derived.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
         phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s)
     return nm.BatchSystem(tbm.matrices.M, C, K, mesh)
 

@@ -65,7 +65,7 @@ def _tbm_system() -> System:
     drive = machine.drive
     mesh = nm.MeshVariation.rectangular(
         g, tbm.mesh_stiffness, frequency_hz=tbm.derived.mesh_frequency_hz,
-        contact_ratio=drive.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
+        contact_ratio=tbm.derived.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
         phase=tbm.mesh_phases, preload=np.full(8, 2e-5))
     return System(tbm.matrices.M, C, K, mesh, "default TBM (tbmdyn.model.tbm), 8 meshes")
 

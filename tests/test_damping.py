@@ -67,7 +67,7 @@ def test_strain_energy_weights_of_the_machine_alone(report):
     el = ~modes.rigid
     np.testing.assert_allclose(cm.damping_ratio[idx[el]], want[el], rtol=0, atol=1e-6)
     # the torsion mode lives in the motor shafts: shaft ratio; the lateral mode in structural links
-    torsion = int(np.flatnonzero(np.isclose(modes.frequencies_hz, 17.36, atol=0.1))[0])
+    torsion = next(k for k, c in enumerate(modes.classes) if c.startswith("torsional: splits"))
     assert want[torsion] < 0.02
 
 

@@ -54,19 +54,24 @@ def default_loads() -> CutterLoads:
 
 def test_csm_sanity_figure():
     # docs/model.md §8 check (Rostami's CSM for a 17-inch disc): R = 0.2159 m, T = 0.02 m,
-    # S = 0.085 m, p = 6 mm, 150/12.5 MPa -> F_n ~ 262 kN, F_r ~ 31 kN. By hand: phi = 0.2363 rad,
+    # S = 0.085 m, p = 6 mm, 150/12.5 MPa -> F_n ~ 262 kN, F_r ~ 32 kN. By hand: phi = 0.2363 rad,
     # P0 = 2.12*(0.085*150e6^2*12.5e6/(0.2363*sqrt(0.2159*0.02)))^(1/3) = 245 MPa, psi = -0.0545,
-    # F_t = P0*phi*R*T/(1+psi) = 264 kN, F_n = F_t*cos(phi/2), F_r = F_t*sin(phi/2).
+    # F_t = P0*phi*R*T/(1+psi) = 264 kN, beta = phi/(2 + psi) (Rostami's resultant angle),
+    # F_n = F_t*cos(beta), F_r = F_t*sin(beta). (The old phi/2 gave F_r = 31.1 kN.)
     f = csm_forces(0.2159, 0.02, 0.085, 0.006, 150e6, 12.5e6)
     assert f.normal == pytest.approx(262e3, rel=0.02)
-    assert f.rolling == pytest.approx(31e3, rel=0.03)
+    assert f.rolling == pytest.approx(32.0e3, rel=0.005)
+    phi = math.acos((0.2159 - 0.006) / 0.2159)
+    psi = 0.2 - 0.4 * (0.02 - 0.013) / 0.011
+    assert f.rolling / f.normal == pytest.approx(math.tan(phi / (2 + psi)), rel=1e-12)
+    assert f.rolling / f.normal > 1.02 * math.tan(phi / 2)
 
 
 def test_csm_penetration_dependence():
     p = np.linspace(0.002, 0.015, 14)
     f = csm_forces(0.2159, 0.02, 0.085, p, 150e6, 12.5e6)
     assert np.all(np.diff(f.normal) > 0)
-    ratio = f.rolling / f.normal  # = tan(phi/2): the cutting coefficient grows with p
+    ratio = f.rolling / f.normal  # = tan(phi/(2 + psi)): the cutting coefficient grows with p
     assert np.all(np.diff(ratio) > 0)
     # stronger rock -> larger forces; F ~ (sigma_c^2*sigma_t)^(1/3)
     f2 = csm_forces(0.2159, 0.02, 0.085, 0.006, 2 * 150e6, 8 * 12.5e6)

@@ -70,11 +70,13 @@ def test_energy_fractions_sum_to_one(modes):
 
 
 def test_motor_modes_near_the_calibrated_frequency(tbm, modes):
-    """I_m is calibrated so that motor-on-shaft modes sit near the paper's 8.8 Hz:
-    sqrt(k_Q / I_m) / 2 pi = 8.79 Hz; the pinion side is not rigid, so the modes are a bit lower."""
-    single = math.sqrt(4.09e6 / 1340) / (2 * math.pi)
+    """I_m is calibrated on the coupled model so that the lowest motor torsion mode is the paper's
+    8.8 Hz (docs/model.md §2); the pinion side is not rigid, so the modes lie below the
+    motor-on-a-rigid-shaft value sqrt(k_Q / I_m) / 2 pi = 9.21 Hz."""
+    single = math.sqrt(4.09e6 / tbm.machine.drive.motor_inertia) / (2 * math.pi)
     motor_modes = [k for k, c in enumerate(modes.classes) if c.startswith("torsional: motors")]
     assert len(motor_modes) >= 7
+    assert modes.frequencies_hz[motor_modes[0]] == pytest.approx(8.8, abs=1e-3)
     for k in motor_modes:
         assert 0.9 * single < modes.frequencies_hz[k] <= single * 1.0001
 

@@ -6,7 +6,7 @@ The public API, one machine at a time and many:
 >>> machine = tbmdyn.load_machine()                       # the built-in machine of the paper
 >>> modal = tbmdyn.modal(machine)                         # modes, Campbell check, Table 4
 >>> round(float(modal.frequencies_hz[8]), 2)
-17.36
+17.56
 
 Layers, from the ground up; each imports only the layers below it (docs/design.md):
 

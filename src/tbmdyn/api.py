@@ -128,7 +128,7 @@ def modal(machine: Machine) -> ModalReport:
     >>> import tbmdyn
     >>> report = tbmdyn.modal(tbmdyn.load_machine())
     >>> report.modes.table(3)["frequency_hz"].round(2).tolist()
-    [0.0, 8.4, 8.46]
+    [0.0, 8.8, 8.86]
     """
     from tbmdyn.analysis.modal import modal_analysis, with_damping
     from tbmdyn.analysis.resonance import campbell, gear_frequency_table

@@ -319,6 +319,19 @@ def _radial_columns(dofs: Sequence[str]) -> dict[str, list[int]]:
     return out
 
 
+def check_meshes_in_compression(tbm: TBMModel, x: np.ndarray) -> None:
+    """Refuse a static state in which a gear mesh is pulled (its deflection ``g_j . x`` <= 0).
+
+    The teeth can only push: a mesh in tension means the line of action points against the
+    drive direction (``drive.line_of_action``) for the load's torque (docs/model.md §4).
+    """
+    p = tbm.mesh_vectors @ x
+    if len(p) and np.any(p <= 0.0):
+        j = int(np.argmin(p))
+        raise InputError(f"the gear meshes are in tension under the mean load (mesh {j + 1}: {p[j] * 1e6:.1f} um): "
+                         f"the line of action points against the drive; use the other sign", key="drive.line_of_action")
+
+
 def check_step(tbm: TBMModel, dt: float, *, force_dt: bool = False) -> None:
     """Refuse a dt that cannot resolve the mesh period (unless forced)."""
     if not dt > 0:
@@ -432,11 +445,12 @@ class _Run:
         C, K = controlled_matrices(tbm, control)
         f_static = mean_f + motor_u
         x_s = np.linalg.solve(K, f_static)
+        check_meshes_in_compression(tbm, x_s)
         mesh = None
         if machine.drive.mesh_model == "time-varying" and len(tbm.mesh_links):
             mesh = MeshVariation.rectangular(
                 tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=d.mesh_frequency_hz,
-                contact_ratio=machine.drive.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
+                contact_ratio=d.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
                 phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s,
                 te_amplitude=machine.drive.transmission_error)
         y0 = np.zeros(n) if machine.solver.start == "static" else -x_s

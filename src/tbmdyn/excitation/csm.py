@@ -7,13 +7,16 @@ compressive strength sigma_c and tensile strength sigma_t (all SI: m, Pa, N)::
     P0  = 2.12 * (S*sigma_c**2*sigma_t / (phi*sqrt(R*T)))**(1/3)   base pressure in the crushed zone
     psi = clip(0.2 - 0.4*(T - 0.013)/0.011, -0.2, 0.2)       pressure distribution exponent
     F_t = P0*phi*R*T / (1 + psi)                            total force
-    F_n = F_t*cos(phi/2)                                    normal (thrust) force
-    F_r = F_t*sin(phi/2)                                    rolling force
+    beta = phi/(2 + psi)                                    angle of the resultant from the normal
+    F_n = F_t*cos(beta)                                     normal (thrust) force
+    F_r = F_t*sin(beta)                                     rolling force
 
+(The resultant acts at the centroid of the pressure distribution over the contact arc,
+beta = phi/(2 + psi) from the disc's vertical; phi/2 holds only for the uniform psi = 0.)
 The expression inside the cube root is a stress cubed, so the formula holds in any consistent
 unit system (it is usually written in mm and MPa). The check of docs/model.md §8: 17-inch disc
 (R = 0.2159 m), T = 0.02 m, S = 0.085 m, p = 6 mm, 150 / 12.5 MPa gives F_n = 262 kN,
-F_r = 31 kN.
+F_r = 32 kN.
 """
 
 from __future__ import annotations
@@ -66,5 +69,7 @@ def csm_forces(
         raise ValueError("csm_forces: penetration must be smaller than the cutter radius")
     phi = np.arccos((r - p) / r)
     p0 = CSM_CONSTANT * np.cbrt(s * sc**2 * st / (phi * np.sqrt(r * t)))
-    total = p0 * phi * r * t / (1.0 + pressure_exponent(t))
-    return CutterForces(total * np.cos(phi / 2.0), total * np.sin(phi / 2.0))
+    psi = pressure_exponent(t)
+    total = p0 * phi * r * t / (1.0 + psi)
+    beta = phi / (2.0 + psi)
+    return CutterForces(total * np.cos(beta), total * np.sin(beta))

@@ -19,6 +19,7 @@ DERIVED_VALUES = {
     "ring.inertia_z": "ring_inertia_z",
     "ring.inertia_xy": "ring_inertia_xy",
     "drive.pinion_inertia": "pinion_inertia",
+    "drive.contact_ratio": "contact_ratio",
 }
 
 EXTRA_DERIVED = [  # (name, Derived attribute, unit, formula)

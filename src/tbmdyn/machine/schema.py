@@ -43,6 +43,9 @@ class Cutterhead(Section):
         [90.0, 180.0, 0.0, 270.0], "[§2.1: upper, left, right, lower]",
         "azimuth of each split (deg from +X towards +Y), one per split")
     split_mass: Mass = param(1.74e4, "[T1]", "mass of each split m_i", gt=0)
+    split_inertia_z: Inertia = param(
+        0.0, "[assumed: point mass]",
+        "polar inertia of each split about its own centre (adds I/a_L^2 to its tangential mass)", ge=0)
     center_mass: Mass = param(5.91e4, "[T1]", "center block mass m_L", gt=0)
     center_inertia_z: OptionalInertia = param(
         None, "[derived: 1/2*m_L*a_L^2]", "center block polar inertia I_L (omit to derive)", gt=0)
@@ -138,7 +141,13 @@ class Drive(Section):
                                                 gt=0)
     mesh_stiffness: Stiffness = param(
         5.0e9, "[assumed: ISO 6336 c'~20 N/(mm*um) x 250 mm face width]", "mean mesh stiffness", gt=0)
-    contact_ratio: float = param(1.6, "[assumed]", "transverse contact ratio epsilon", ge=1, lt=2)
+    contact_ratio: float | None = param(
+        None, "[derived: gear geometry, model §4]",
+        "transverse contact ratio epsilon (omit to compute it from the gear geometry)", ge=1, lt=2)
+    addendum_coefficient: float = param(1.0, "[assumed: ISO 53 standard basic rack]",
+                                        "addendum of both gears in modules, h_a*", gt=0)
+    pinion_profile_shift: float = param(0.0, "[assumed: standard gears]", "pinion profile shift x_p (modules)")
+    ring_profile_shift: float = param(0.0, "[assumed: standard gears]", "ring gear profile shift x_g (modules)")
     mesh_stiffness_ratio: float = param(0.6, "[assumed]", "single/double contact stiffness k_min/k_max",
                                         gt=0, le=1)
     mesh_model: Literal["time-varying", "constant"] = param(
@@ -146,7 +155,7 @@ class Drive(Section):
     transmission_error: Displacement = param(
         0.0, "[assumed]", "amplitude of the static transmission error (0: none)", ge=0)
     motor_inertia: Inertia = param(
-        1340.0, "[calibrated: motor torsional mode at the paper's 8.8 Hz with k = 4.09e6]",
+        1222.2, "[calibrated: lowest motor torsion mode of the coupled model at the paper's 8.8 Hz, model §2]",
         "motor + gearbox inertia referred to the pinion shaft", gt=0)
     motor_shaft_stiffness: TorsionalStiffness = param(
         4.09e6, "[T1; T6 hollow long shaft]", "motor-pinion shaft torsional stiffness", gt=0)
@@ -234,8 +243,9 @@ class Zone(Section):
     bottom: Length = param(-1e3, "[user]", "lower elevation bound (m, Y from the tunnel axis; may be -inf)",
                            allow_inf_nan=True)
     top: Length = param(1e3, "[user]", "upper elevation bound (m; may be inf)", allow_inf_nan=True)
-    ucs: Stress = param(150e6, "[model §8 check]", "uniaxial compressive strength sigma_c", gt=0)
-    uts: Stress = param(12.5e6, "[model §8 check]", "tensile strength sigma_t", gt=0)
+    ucs: Stress = param(150e6, "[assumed: the paper gives no rock; model §8]", "uniaxial compressive strength sigma_c",
+                        gt=0)
+    uts: Stress = param(12.5e6, "[assumed: the paper gives no rock; model §8]", "tensile strength sigma_t", gt=0)
 
     @model_validator(mode="after")
     def _top_above_bottom(self) -> Zone:

@@ -61,6 +61,9 @@ class Body:
     mass: float = 0.0
     inertia: tuple[float, float, float] = (0.0, 0.0, 0.0)
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    extra_mass: tuple[float, ...] = ()
+    """Optional added diagonal mass (or inertia) per DOF, e.g. a body's own rotational inertia
+    referred to a translation it turns with; empty: none."""
 
     def __post_init__(self) -> None:
         if "." in self.name or not self.name:
@@ -68,6 +71,8 @@ class Body:
         names = [d.name for d in self.dofs]
         if len(set(names)) != len(names):
             raise ValueError(f"body {self.name!r} has repeated DOF names {names}")
+        if self.extra_mass and (len(self.extra_mass) != len(self.dofs) or min(self.extra_mass) < 0):
+            raise ValueError(f"body {self.name!r}: extra_mass needs one value >= 0 per DOF")
         for d in self.dofs:
             if not math.isclose(float(np.linalg.norm(d.direction)), 1.0, rel_tol=1e-12):
                 raise ValueError(f"{self.name}.{d.name}: direction must be a unit vector")
@@ -123,6 +128,8 @@ class Body:
                     m[i, j] = self.mass * float(np.dot(a.direction, b.direction))
                 elif a.kind == b.kind == "rotation":
                     m[i, j] = float(np.asarray(a.direction) @ inertia @ np.asarray(b.direction))
+        for i, extra in enumerate(self.extra_mass):
+            m[i, i] += extra
         return m
 
     def point_jacobian(self, point: Sequence[float]) -> np.ndarray:

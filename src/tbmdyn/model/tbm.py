@@ -74,9 +74,12 @@ class TBMModel:
 
     @property
     def mesh_phases(self) -> np.ndarray:
-        """Phase offset of each mesh, frac(Z_g * phi_j / 2 pi) (docs/model.md §4)."""
+        """Phase offset of each mesh in the wave ``frac(f_m t + phase_j)``: a lag of
+        frac(Z_g * phi_j / 2 pi) mesh periods, ``phase_j = frac(-Z_g phi_j / 2 pi)``: under the
+        +Omega rotation a tooth reaches a larger azimuth later (docs/model.md §4)."""
         phi = np.radians(self.machine.drive.pinion_azimuths_deg)
-        return np.mod(self.machine.ring.teeth * phi / (2 * math.pi), 1.0)
+        phase = np.mod(-self.machine.ring.teeth * phi / (2 * math.pi), 1.0)
+        return np.where(phase >= 1.0, 0.0, phase)
 
     def rigid_rotation_shape(self) -> np.ndarray:
         """The kinematic shape of the free drive rotation: cutterhead/ring turn by 1 rad."""
@@ -115,8 +118,12 @@ def tbm_bodies(machine: Machine, d: Derived) -> list[Body]:
     ch, drive, prop = machine.cutterhead, machine.drive, machine.propulsion
     bodies: list[Body] = []
     for i, az in enumerate(ch.split_azimuths_deg, start=1):
-        bodies.append(Body.polar(f"split{i}", math.radians(az), ch.split_radius, ch.split_mass,
-                                 dict(zip(SPLIT_DOFS, ("tangential", "radial", "axial"), strict=True))))
+        split = Body.polar(f"split{i}", math.radians(az), ch.split_radius, ch.split_mass,
+                           dict(zip(SPLIT_DOFS, ("tangential", "radial", "axial"), strict=True)))
+        if ch.split_inertia_z > 0:  # the split turns with its tangential motion: tau / a_L
+            extra = tuple(ch.split_inertia_z / ch.split_radius**2 if d == "tau" else 0.0 for d in SPLIT_DOFS)
+            split = dataclasses.replace(split, extra_mass=extra)
+        bodies.append(split)
     bodies.append(Body.rigid("center", ch.center_mass,
                              (d.center_inertia_xy, d.center_inertia_xy, d.center_inertia_z), dofs=CENTER_DOFS))
     bodies.append(Body.rigid("ring", machine.ring.mass,

@@ -233,7 +233,7 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
     >>> res = tbmdyn.sweep(machine, cases, ["freq:2"], getfixture("tmp_path") / "s.nc",
     ...                    execution=Execution(jobs=1))
     >>> res.computed, res.dataset["freq:2"].values.round(2).tolist()
-    (2, [22.89, 8.4])
+    (2, [23.9, 8.8])
     """
     t_start = time.perf_counter()
     run = run or RunSettings()
