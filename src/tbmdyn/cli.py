@@ -238,6 +238,40 @@ def matrices(output: Annotated[Path, typer.Option("--output", "-o", help=".npz o
 
 @app.command()
 @guarded
+def calibrate(param: Annotated[list[str], typer.Option("--param", help="PATH=LO:HI (SI), a parameter to fit "
+                                                      "within bounds; repeatable")],
+              target: Annotated[list[str], typer.Option("--target", help="F (Hz), F@MODE or F:gears|other; "
+                                                        "repeatable")],
+              config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = False) -> None:
+    """Fit machine parameters within bounds to target natural frequencies (modes followed by MAC)."""
+    from tbmdyn.analysis.calibrate import Bound, Target
+    from tbmdyn.analysis.calibrate import calibrate as fit
+
+    res = fit(_machine(config, set_), [Bound.parse(p) for p in param], [Target.parse(t) for t in target])
+    if as_json:
+        sys.stdout.write(json.dumps(res.to_json_dict(), indent=1) + "\n")
+        return
+    from rich.table import Table
+
+    console = _console()
+    table = Table(title="Fitted parameters (SI)")
+    for col in ("parameter", "start", "fitted"):
+        table.add_column(col, justify="left" if col == "parameter" else "right")
+    for p, a, b in zip(res.parameters, res.start, res.values, strict=True):
+        table.add_row(p, f"{a:.6g}", f"{b:.6g}")
+    console.print(table)
+    table = Table(title="Targets")
+    for col in ("mode", "target Hz", "fitted Hz", "residual"):
+        table.add_column(col, justify="right")
+    for m, t, f, r in zip(res.modes, res.targets_hz, res.fitted_hz, res.residuals, strict=True):
+        table.add_row(str(m + 1), f"{t:.4g}", f"{f:.4g}", f"{r:+.2e}")
+    console.print(table)
+    console.print("singular values of d ln f / d ln p: " + ", ".join(f"{s:.3g}" for s in res.singular_values)
+                  + ("" if res.success else f"  (not converged: {res.message})"))
+
+
+@app.command()
+@guarded
 def static(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = False) -> None:
     """Static deflection under the mean cutterhead loads (motors balance the load torque)."""
     from tbmdyn import api

@@ -11,15 +11,16 @@ import pandas as pd
 from tbmdyn.analysis.resonance import gear_frequency_table
 from tbmdyn.analysis.response import ResponseResult
 from tbmdyn.api import ModalReport
-from tbmdyn.machine.describe import parameter_rows
-from tbmdyn.machine.schema import Machine
 from tbmdyn.model.labels import body_group, direction_of, dof_label, is_rotation
 from tbmdyn.model.tbm import TBMModel
 from tbmdyn.report.html import Page, escape, html_table
 
-__all__ = ["FREQUENCY_TOLERANCE", "RANGE_TOLERANCE", "VALUE_TOLERANCE", "paper_comparison", "paper_section"]
+__all__ = ["FREQUENCY_TOLERANCE", "RANGE_TOLERANCE", "VALUE_TOLERANCE", "center_axial_reason", "frequency_reasons",
+           "paper_comparison", "paper_section"]
 
 PAPER_FREQUENCIES_HZ = (8.8, 32.0, 36.0, 46.0, 48.0)
+PAPER_FREQUENCY_KINDS = ("gears", "gears", "other", "other", "other")
+"""The mode class of each Table 3 row (docs/model.md §12): low modes of gears and ring, other modes."""
 PAPER_SPEED_RPM = 6.26
 PAPER_MESH_HZ = 18.2
 PAPER_PINION_RPM = 77.8
@@ -73,26 +74,8 @@ def paper_comparison(report: ModalReport, sim: ResponseResult | None = None, tim
                                                                     else ""),
         bool(modes.rigid[0]),
         "the torsional chain motors–pinions–ring–cutterhead is free (docs/model.md §7)")
-    elastic = [i for i in range(modes.n_modes) if not modes.rigid[i]]
-    flagged = _flagged_note(tbm.machine)
-    for f_paper in PAPER_FREQUENCIES_HZ:
-        if not elastic:
-            add(f"natural frequency {f_paper:g} Hz", f"{f_paper:g} Hz", "—", None, "no elastic mode")
-            continue
-        k = min(elastic, key=lambda i: abs(freqs[i] - f_paper))
-        rel = (freqs[k] - f_paper) / f_paper
-        ok = abs(rel) <= FREQUENCY_TOLERANCE
-        what = "gears and ring (low)" if f_paper in (8.8, 32.0) else "other modes"
-        if ok and f_paper == 8.8:
-            reason = ("motor inertia is calibrated to put the motor torsional modes here "
-                      "(docs/model.md §3)")
-        elif ok:
-            reason = f"within {FREQUENCY_TOLERANCE:.0%}"
-        else:
-            reason = (f"nearest mode is {rel:+.0%} off; the paper's parameters are incomplete "
-                      f"(docs/model.md §12): ours rest on {flagged}")
-        add(f"natural frequency, {what}", f"{f_paper:g} Hz",
-            f"{freqs[k]:.2f} Hz (mode {k + 1}: {modes.classes[k]})", ok, reason)
+    for row in frequency_reasons(report):
+        add(row["quantity"], row["paper"], row["ours"], row["ok"], row["reason"])
     paper_gears = gear_frequency_table(tbm.machine, PAPER_SPEED_RPM)
     mesh = float(paper_gears.loc["ring gear", "mesh_frequency_hz"])
     pinion = float(paper_gears.loc["pinion", "speed_rpm"])
@@ -126,7 +109,8 @@ def paper_comparison(report: ModalReport, sim: ResponseResult | None = None, tim
     skipped = float(sim.time[window][0] - sim.time[0])
     measure = f"max |x| (static + vibration) after the first {skipped:g} s"
     try:
-        _displacement_rows(add, tbm, column, disp_rows, measure)
+        thrust = float(np.mean(sim.loads[window, 0]))
+        _displacement_rows(add, tbm, column, disp_rows, measure, thrust)
     except (KeyError, ValueError) as exc:
         rows[:] = [r for r in rows if r["quantity"] not in dict(disp_rows)]
         for q, p in disp_rows:
@@ -134,18 +118,62 @@ def paper_comparison(report: ModalReport, sim: ResponseResult | None = None, tim
     return pd.DataFrame(rows)
 
 
-def _flagged_note(machine: Machine) -> str:
-    names = [r.path for r in parameter_rows(machine) if r.flagged and not r.derived]
-    picks = [n for n in names if any(w in n for w in ("mesh_stiffness", "split_radius",
-                                                      "bolt_radius", "motor_inertia",
-                                                      "gripper_rock", "cylinder_mass"))]
-    return "[assumed] values such as " + ", ".join(picks[:4]) + (
-        " and the published ring mass of 846 kg (flagged low)" if any(
-            n == "ring.mass" for n in names) else "")
+def frequency_reasons(report: ModalReport, top: int = 2) -> list[dict]:
+    """The Table 3 rows, each with its mode and the computed reason (docs/model.md §12).
+
+    Each paper frequency gets one mode of its class (gears and ring: most kinetic energy in the
+    motors, pinions and ring gear; other: the rest), never one mode for two rows, by the smallest
+    total ``|ln(f / f_paper)|``. The reason names the kinds of link holding most of the mode's
+    strain energy and the parameters with the largest ``|d ln f / d ln p|`` (central differences,
+    modes followed by MAC). Each dict: quantity, paper, ours, ok, reason, mode (0-based),
+    links (Series of shares), sensitivity (Series of d ln f / d ln p).
+    """
+    from tbmdyn.analysis.sensitivity import pair_rows, parameter_sensitivity, strain_energy_shares
+
+    modes, tbm = report.modes, report.tbm
+    freqs = modes.frequencies_hz
+    targets = list(zip(PAPER_FREQUENCIES_HZ, PAPER_FREQUENCY_KINDS, strict=True))
+    paired = pair_rows(modes, targets)
+    shares = strain_energy_shares(modes, tbm.matrices)
+    sens = parameter_sensitivity(tbm.machine)
+    out = []
+    for (f_paper, kind), k in zip(targets, paired, strict=True):
+        what = "gears and ring (low)" if kind == "gears" else "other modes"
+        if k < 0:
+            out.append({"quantity": f"natural frequency, {what}", "paper": f"{f_paper:g} Hz", "ours": "—",
+                        "ok": None, "reason": "no elastic mode of this class left", "mode": k})
+            continue
+        rel = (freqs[k] - f_paper) / f_paper
+        links = shares.iloc[k].sort_values(ascending=False)
+        s_k = sens.iloc[k]
+        s_k = s_k.reindex(s_k.abs().sort_values(ascending=False).index)
+        link_text = ", ".join(f"{name} {v:.0%}" for name, v in links.head(top).items())
+        par_text = ", ".join(f"{name} {v:+.2f}" for name, v in s_k.head(top).items())
+        reason = (f"{rel:+.0%}; strain energy in {link_text}; largest d ln f/d ln p: {par_text}")
+        if kind == "gears" and abs(f_paper - 8.8) < 1e-9:
+            reason += "; drive.motor_inertia is calibrated to this frequency (docs/model.md §2)"
+        out.append({"quantity": f"natural frequency, {what}", "paper": f"{f_paper:g} Hz",
+                    "ours": f"{freqs[k]:.2f} Hz (mode {k + 1}: {modes.classes[k]})",
+                    "ok": abs(rel) <= FREQUENCY_TOLERANCE, "reason": reason, "mode": k, "links": links,
+                    "sensitivity": s_k})
+    return out
+
+
+def center_axial_reason(tbm: TBMModel, mean_thrust: float, target_m: float = 0.85e-3, top: int = 3) -> str:
+    """Why the center block's axial displacement is what it is: the static compliance of
+    ``center.z``, the links sharing it, and the thrust the paper's 0.85 mm would need."""
+    from tbmdyn.analysis.response import speed_loop_matrices
+    from tbmdyn.analysis.sensitivity import compliance_shares
+
+    _, K = speed_loop_matrices(tbm)
+    compliance, shares = compliance_shares(tbm.matrices, K, "center.z")
+    parts = ", ".join(f"{name} {v:.0%}" for name, v in shares.head(top).items())
+    return (f"static center.z = F_L x {compliance:.3g} m/N (compliance: {parts}); the paper's 0.85 mm needs "
+            f"F_L = {target_m / compliance / 1e6:.1f} MN, the mean thrust here is {mean_thrust / 1e6:.1f} MN")
 
 
 def _displacement_rows(add: Callable[..., None], tbm: TBMModel, column: Column,
-                       disp_rows: Sequence[tuple[str, str]], measure: str) -> None:
+                       disp_rows: Sequence[tuple[str, str]], measure: str, thrust: float) -> None:
     mm = 1e3
 
     def peak(label: str) -> float:
@@ -165,8 +193,7 @@ def _displacement_rows(add: Callable[..., None], tbm: TBMModel, column: Column,
     cz = peak("center.z") * mm
     add(disp_rows[0][0], disp_rows[0][1], both("center.z"),
         abs(cz - 0.85) / 0.85 <= VALUE_TOLERANCE,
-        f"{measure}; agree within {VALUE_TOLERANCE:.0%}; set by the cutter forces and geology, "
-        "[assumed] where the paper gives none (docs/model.md §8)")
+        f"{measure}; agree within {VALUE_TOLERANCE:.0%}; " + center_axial_reason(tbm, thrust))
     # split tangential DOFs carry the drive's rigid-rotation excursion a_L*rz: not vibration
     candidates = [d for d in tbm.dofs if not is_rotation(d) and direction_of(d) != "tau"]
     biggest = max(candidates, key=peak)
