@@ -258,6 +258,13 @@ def metrics_from_response(response: Any, metrics: Sequence[Metric], *, transient
             bodies = [b for b in bodies_of(dofs) if fnmatch.fnmatchcase(b, m.target) and radial_dofs(b, dofs)]
             if not bodies:
                 raise CaseError(f"{m.text}: no body with radial DOFs matches {m.target!r} in this model")
+            if m.column == "rms":  # RMS of the vector about its mean: from the full-rate per-DOF RMS
+                if table is None:
+                    table = response.summary(transient=transient)
+                rms = table["rms"]
+                out[m.text] = _largest(float(np.sqrt(sum(float(rms[d]) ** 2 for d in radial_dofs(b, dofs))))
+                                       for b in bodies)
+                continue
             out[m.text] = _largest(_radial_stat(np.asarray(response.time), np.asarray(response.displacement),
                                                 dofs, b, m.column, transient) for b in bodies)
             continue

@@ -92,10 +92,9 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
     out_a = np.empty((B, n_out if store_acceleration else 0, n))
     wk = np.empty((4, n))
     packed = PackedSystems(models)
-    st_sum = np.zeros((B, n_out, n))
-    st_sq = np.zeros((B, n_out, n))
-    st_min = np.full((B, n_out, n), np.inf)
-    st_max = np.full((B, n_out, n), -np.inf)
+    stats = np.zeros((B, n_out, n, 4))  # per output block: sum, sum of squares, min, max
+    stats[..., 2] = np.inf
+    stats[..., 3] = -np.inf
     fir = design(output_every) if output_filter == "fir" and output_every > 1 else None
     sub = FILTER_BLOCK_STEPS if fir is not None else chunk_steps
     full = [np.empty((B, sub if fir is not None else 0, n)) for _ in range(3)]
@@ -137,10 +136,7 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
     for b in range(B):
         if not np.all(np.isfinite(A[b])):
             raise fail(b, 0, [[A[b]]])
-    st_sum[:, 0] += X
-    st_sq[:, 0] += X * X
-    st_min[:, 0] = np.minimum(st_min[:, 0], X)
-    st_max[:, 0] = np.maximum(st_max[:, 0], X)
+    stats[:, 0] = np.stack([X, X * X, X, X], axis=-1)
     for b, decs in enumerate(decimators):
         for dec, state in zip(decs, (X, V, A), strict=False):
             dec.push(state[b][None])
@@ -158,8 +154,7 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
                            p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense,
                            p.c_rows, p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v, out_a,
                            store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug, p.minv_g,
-                           p.preload, kprev, eprev, k_hi, fir is not None, k_lo, *full, st_sum, st_sq, st_min,
-                           st_max)
+                           p.preload, kprev, eprev, k_hi, fir is not None, k_lo, *full, stats)
             if np.any(failed >= 0):
                 break
             for b, decs in enumerate(decimators):
@@ -189,7 +184,7 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         acceleration=out_a[b] if store_acceleration else None, x_final=X[b].copy(), v_final=V[b].copy(),
         a_final=A[b].copy(), t_final=t0 + n_steps * dt, steps=n_steps, factorizations=models[b].cache.count,
         step_indices=idx, mesh_stiffness_final=kprev[b, : models[b].n_mesh].copy() if models[b].n_mesh else None,
-        block_stats=BlockStats(st_sum[b], st_sq[b], st_min[b], st_max[b], output_every, n_steps),
+        block_stats=BlockStats(*(stats[b, :, :, c] for c in range(4)), output_every, n_steps),
         filter_attrs={} if fir is None else fir.describe(dt))
         for b in range(B)]
 

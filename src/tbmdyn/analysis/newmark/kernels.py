@@ -89,6 +89,18 @@ def contact_slots(t0, dt, i_start, freq, phase, duty, k_high, k_low, te_amp, kno
     return -1, 0
 
 
+@njit(cache=True, fastmath=False, nogil=True, boundscheck=False, inline="always")
+def accumulate(x, st):
+    """Add ``x`` to the running sum, sum of squares, minimum and maximum ``st[i, 0:4]`` (branch-free)."""
+    for i in range(x.shape[0]):
+        xi = x[i]
+        row = st[i]
+        row[0] += xi
+        row[1] += xi * xi
+        row[2] = min(row[2], xi)
+        row[3] = max(row[3], xi)
+
+
 @njit(cache=True, fastmath=False, nogil=True, boundscheck=False)
 def solve_small(S, r, rhs):
     """Solve ``S[:r, :r] y = rhs[:r]`` in place (Gaussian elimination, partial pivoting)."""
@@ -161,7 +173,7 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_t
                    m_diag, m_off, m_ptr, m_idx, m_val, c_diag, c_dense, use_c_dense, c_rows, c_ptr, c_idx, c_val,
                    c0, c1, c2, c3, c4, c5, dt, gamma, out_every, out_x, out_v, out_a, store_a, wk, failed,
                    steps_outer, kstep, nsw, kstate, ug, gug, minv_g, preload, kprev, eprev,
-                   k_stop, write_full, full_off, full_x, full_v, full_a, st_sum, st_sq, st_min, st_max):
+                   k_stop, write_full, full_off, full_x, full_v, full_a, stats):
     """Advance the states (X, V, A) of ``B`` systems in place through rows ``k_first ..`` of a chunk.
 
     Every per-system array has a leading axis ``b`` (one system: a batch of one). Row ``k`` of
@@ -187,8 +199,8 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_t
     last step from chunk to chunk.
 
     Rows ``k_first .. k_stop - 1`` are advanced. Every step's displacement is added to the
-    full-rate statistics of its output block ``r = step // out_every`` (``st_sum``, ``st_sq``,
-    ``st_min``, ``st_max``, shape ``(B, n_out, n)``). With ``write_full`` every step's state goes
+    full-rate statistics of its output block ``r = step // out_every`` (``stats[b, r, i]`` =
+    sum, sum of squares, minimum, maximum; shape ``(B, n_out, n, 4)``). With ``write_full`` every step's state goes
     to ``full_x/v/a[b, k - full_off]`` (the caller filters and thins it) instead of the kept
     rows of ``out_x/v/a``.
     """
@@ -313,18 +325,11 @@ def newmark_chunk(X, V, A, F, k_first, step0, slots, kinv_t, fstate, te_e, use_t
                 X[b, i] = xn[i]
                 V[b, i] = u[i]
                 A[b, i] = w[i]
+            r = (step0 + k) // out_every  # the full-rate statistics of the step's output block
+            accumulate(xn, stats[b, r])
             if use_te[b]:
                 for j in range(nmb):
                     eprev[b, j] = te_e[b, k, j]
-            r = (step0 + k) // out_every
-            for i in range(n):
-                xi = X[b, i]
-                st_sum[b, r, i] += xi
-                st_sq[b, r, i] += xi * xi
-                if xi < st_min[b, r, i]:
-                    st_min[b, r, i] = xi
-                if xi > st_max[b, r, i]:
-                    st_max[b, r, i] = xi
             if write_full:
                 kf = k - full_off
                 for i in range(n):
