@@ -80,11 +80,16 @@ def test_decimated_spectrum_matches_the_full_rate_one_up_to_0_4_of_the_output_ra
 def test_filter_design_and_attributes(runs):
     _, dec, thinned = runs
     fir = design(10)
-    assert (len(fir.taps) - 1) % 10 == 0 and len(fir.taps) % 2 == 1
+    assert [st.factor for st in fir.stages] == [5, 2]  # two stages: a quarter of the work of one
+    assert all((len(st.taps) - 1) % st.factor == 0 and len(st.taps) % 2 == 1 for st in fir.stages)
+    assert len(design(7).stages) == 1
     assert fir.taps.sum() == pytest.approx(1.0, abs=1e-12)
     f, h = freqz(fir.taps, worN=8192, fs=10.0)  # output rate 1
     assert np.max(np.abs(np.abs(h[f <= 0.4]) - 1.0)) < 1e-5
-    assert np.max(np.abs(h[f >= 0.6])) < 1e-5
+    # what thinning folds into the pass band (the output frequency of content at f is f folded
+    # about multiples of the output rate 1) is removed; the two-stage chain is this filter
+    folded = np.abs(f - np.round(f))
+    assert np.max(np.abs(h[(f >= 0.6) & (folded <= 0.4)])) < 1e-5
     assert dec.attrs["output_cutoff_hz"] == pytest.approx(500.0)
     assert dec.attrs["output_passband_hz"] == pytest.approx(400.0)
     assert "FIR" in dec.attrs["output_filter"]

@@ -7,8 +7,9 @@ Output row ``r`` (time ``t0 + r N dt``, ``N = output_every``) is the centred FIR
 of the step values ``x[i]`` (zero phase: no delay). Before step 0 and after the last step the
 record is extended by its point reflection through the end value (``x[-k] = 2 x[0] - x[k]``), which
 continues value and slope and so adds no step to the spectrum. The taps ``h`` (odd length ``L``)
-are a Kaiser-window design (:func:`scipy.signal.firwin`, length and shape from
-:func:`scipy.signal.kaiserord`) with the pass band up to ``0.4 f_out`` and the stop band from
+are Kaiser-window designs (:func:`scipy.signal.firwin`, length and shape from
+:func:`scipy.signal.kaiserord`; one stage, or two for a factor divisible by 2 or 3, see
+:func:`design`) with the pass band up to ``0.4 f_out`` and the stop band from
 ``0.6 f_out`` (``f_out = 1/(N dt)``), ``ATTENUATION_DB`` deep, cut-off (-6 dB) at ``0.5 f_out``:
 content above ``0.6 f_out``, which thinning would fold into ``[0, 0.4 f_out]``, is removed before
 thinning, so spectra of the output are right up to ``0.4 f_out``. The chunks overlap by
@@ -20,93 +21,130 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 ATTENUATION_DB = 120.0
 PASS_FRACTION = 0.4
 """Pass-band edge as a fraction of the output rate; the stop band starts at ``1 - PASS_FRACTION``."""
 
 
+@njit(cache=True, nogil=True, boundscheck=False)
+def fir_rows(seg, taps, factor, out):
+    """``out[r] = sum_l taps[l] seg[r factor + l]`` (each row an axpy over the contiguous DOFs)."""
+    n = seg.shape[1]
+    for r in range(out.shape[0]):
+        row = out[r]
+        for i in range(n):
+            row[i] = 0.0
+        base = r * factor
+        for lag in range(taps.shape[0]):
+            c = taps[lag]
+            src = seg[base + lag]
+            for i in range(n):
+                row[i] += c * src[i]
+
+
 @dataclass(frozen=True)
-class FirDesign:
-    """Taps and the numbers stated in the output's attributes."""
+class FirStage:
+    """One decimation stage: odd-length symmetric taps, ``L - 1`` a multiple of the factor."""
 
     taps: np.ndarray
     factor: int
 
     @property
-    def polyphase(self) -> np.ndarray:
-        """``H (N, Q + 1)``, ``H[p, q] = h'[q N + p]`` with ``h'`` the reversed taps, zero-padded."""
-        N = self.factor
-        Q = (len(self.taps) - 1) // N
-        pad = np.zeros((Q + 1) * N)
-        pad[: len(self.taps)] = self.taps[::-1]
-        return np.ascontiguousarray(pad.reshape(Q + 1, N).T)
-
-    @property
     def half(self) -> int:
         return (len(self.taps) - 1) // 2
+
+
+@dataclass(frozen=True)
+class FirDesign:
+    """The anti-alias filter: one stage, or two (``N = N1 M``, M = 2 or 3) which cost a
+    quarter of one; ``taps`` is the equivalent single-rate impulse response ``H1(z) H2(z^N1)``."""
+
+    stages: tuple[FirStage, ...]
+    factor: int
+
+    @property
+    def taps(self) -> np.ndarray:
+        out = self.stages[0].taps
+        rate = self.stages[0].factor
+        for st in self.stages[1:]:
+            up = np.zeros((len(st.taps) - 1) * rate + 1)
+            up[::rate] = st.taps
+            out = np.convolve(out, up)
+            rate *= st.factor
+        return out
 
     def describe(self, dt: float) -> dict[str, object]:
         """Attributes for the dataset (Hz from the step ``dt``)."""
         f_out = 1.0 / (self.factor * dt)
-        return {"output_filter": f"FIR low-pass, Kaiser window, {len(self.taps)} taps, "
+        stages = " then ".join(f"{len(st.taps)} taps / {st.factor}" for st in self.stages)
+        return {"output_filter": f"FIR low-pass, Kaiser window, {stages}, "
                                  f"{ATTENUATION_DB:g} dB stop band, zero phase, applied before thinning",
                 "output_cutoff_hz": 0.5 * f_out, "output_passband_hz": PASS_FRACTION * f_out,
                 "output_stopband_hz": (1.0 - PASS_FRACTION) * f_out}
 
 
-def design(factor: int) -> FirDesign:
-    """The anti-alias filter for keeping every ``factor``-th step (``factor >= 2``)."""
+def _stage(factor: int, width: float) -> FirStage:
     from scipy.signal import firwin, kaiserord
 
-    width = (1.0 - 2.0 * PASS_FRACTION) / factor  # transition 0.4 .. 0.6 f_out, Nyquist units
     numtaps, beta = kaiserord(ATTENUATION_DB, width)
     step = factor if factor % 2 == 0 else 2 * factor  # L - 1 a multiple of the factor, and even
     numtaps = -(-(numtaps - 1) // step) * step + 1  # odd: an integer delay, removed by centring
-    taps = firwin(numtaps, 1.0 / factor, window=("kaiser", beta))
-    return FirDesign(taps=np.ascontiguousarray(taps), factor=factor)
+    return FirStage(np.ascontiguousarray(firwin(numtaps, 1.0 / factor, window=("kaiser", beta))), factor)
 
 
-class FirDecimator:
-    """Filters and thins one system's step values, fed in order, block by block.
+def design(factor: int) -> FirDesign:
+    """The anti-alias filter for keeping every ``factor``-th step (``factor >= 2``).
 
-    ``push(rows)`` takes the step values of the next steps (first call: from step 0) and writes
-    every output row whose filter window is complete into ``out[r]``; ``finish()`` writes the
-    rest with the end held.
+    Widths in Nyquist units of each stage's input. One stage: pass band to ``0.4 f_out``, stop
+    band from ``0.6 f_out``. Two stages (``factor = N1 M``): the first, at the step rate, keeps
+    ``[0, 0.4 f_out]`` clean of what thinning by N1 folds into it (stop band from
+    ``(M - 0.4) f_out``); the second is the one-stage filter for the factor M.
     """
+    for m in (2, 3):
+        if factor % m == 0 and factor // m >= 2:
+            n1 = factor // m
+            first = _stage(n1, 2.0 * (m - 2.0 * PASS_FRACTION) / factor)
+            return FirDesign((first, _stage(m, (1.0 - 2.0 * PASS_FRACTION) / m)), factor)
+    return FirDesign((_stage(factor, (1.0 - 2.0 * PASS_FRACTION) / factor),), factor)
 
-    def __init__(self, fir: FirDesign, n_steps: int, out: np.ndarray):
-        self.fir = fir
-        self.n_steps = n_steps
-        self.out = out
-        self.buf: np.ndarray | None = None  # steps buf_start .. buf_start + len(buf) - 1
-        self._head: np.ndarray | None = None  # the first steps, until the start extension can be made
-        self.buf_start = -fir.half
+
+class _StageDecimator:
+    """One stage, fed in order: ``push(rows)`` returns the output rows whose window is complete."""
+
+    def __init__(self, stage: FirStage, n_in: int):
+        self.stage = stage
+        self.n_out = (n_in - 1) // stage.factor + 1
+        self.buf: np.ndarray | None = None  # samples buf_start .. buf_start + len(buf) - 1
+        self._head: np.ndarray | None = None  # the first samples, until the start extension can be made
+        self.buf_start = -stage.half
         self.next_row = 0
 
-    def push(self, rows: np.ndarray) -> None:
+    def push(self, rows: np.ndarray) -> np.ndarray:
         rows = np.asarray(rows)
         if self.buf is None:
             self._head = rows.copy() if self._head is None else np.concatenate([self._head, rows])
-            if len(self._head) <= self.fir.half:
-                return
+            if len(self._head) <= self.stage.half:
+                return rows[:0]
             self.buf = np.concatenate([self._extension(self._head, start=True), self._head])
             self._head = None
         else:
             self.buf = np.concatenate([self.buf, rows])
-        self._emit(final=False)
+        return self._emit(final=False)
 
-    def finish(self) -> None:
+    def finish(self) -> np.ndarray:
         if self.buf is None and self._head is not None:  # a record shorter than half
             self.buf = np.concatenate([self._extension(self._head, start=True), self._head])
-        if self.buf is not None:
-            self.buf = np.concatenate([self.buf, self._extension(self.buf, start=False)])
-            self._emit(final=True)
+        if self.buf is None:
+            return np.zeros((0, 0))
+        self.buf = np.concatenate([self.buf, self._extension(self.buf, start=False)])
+        return self._emit(final=True)
 
     def _extension(self, x: np.ndarray, *, start: bool) -> np.ndarray:
-        """``half`` steps before the start or after the end: the record reflected through its end
+        """``half`` samples before the start or after the end: the record reflected through its end
         point (value and slope continue); held where the record is shorter."""
-        h = self.fir.half
+        h = self.stage.half
         if len(x) <= h:
             return np.repeat(x[:1] if start else x[-1:], h, axis=0)
         if start:
@@ -114,33 +152,64 @@ class FirDecimator:
         return 2.0 * x[-1] - x[-2 : -h - 2 : -1]
 
     def _rows(self, r0: int, r1: int) -> np.ndarray:
-        """Rows ``r0 .. r1 - 1`` by the polyphase form: with ``L - 1 = Q N``, the window of row r
-        is the blocks ``r .. r + Q`` of N steps, so ``y_r = sum_q P[r + q, :, q]`` with
-        ``P = blocks @ H`` (one matrix product, ``H[p, q] = h'[q N + p]``, ``h'`` the reversed taps)."""
-        N, half = self.fir.factor, self.fir.half
-        Q = 2 * half // N
+        """Rows ``r0 .. r1 - 1``: ``y_r = sum_l h_l x[r N - half + l]`` (:func:`fir_rows`)."""
+        N, half = self.stage.factor, self.stage.half
         nr = r1 - r0
         off = r0 * N - half - self.buf_start
-        seg = self.buf[off : off + (nr + Q) * N]
-        if len(seg) < (nr + Q) * N:
-            seg = np.concatenate([seg, np.zeros(((nr + Q) * N - len(seg), seg.shape[1]))])
-        P = seg.reshape(nr + Q, N, -1).transpose(0, 2, 1) @ self.fir.polyphase  # (nr + Q, n, Q + 1)
-        y = P[:nr, :, 0].copy()
-        for q in range(1, Q + 1):
-            y += P[q : q + nr, :, q]
-        return y
+        seg = np.ascontiguousarray(self.buf[off : off + (nr - 1) * N + 2 * half + 1])
+        out = np.empty((nr, seg.shape[1]))
+        fir_rows(seg, self.stage.taps, N, out)
+        return out
 
-    def _emit(self, final: bool) -> None:
-        N, half = self.fir.factor, self.fir.half
-        end = self.buf_start + len(self.buf)  # first step not in the buffer
-        n_out = self.out.shape[0]
-        last = (end - 1 - half) // N  # last row whose window ends inside the buffer
-        last = min(last, n_out - 1)
+    def _emit(self, final: bool) -> np.ndarray:
+        N, half = self.stage.factor, self.stage.half
+        end = self.buf_start + len(self.buf)  # first sample not in the buffer
+        last = min((end - 1 - half) // N, self.n_out - 1)  # last row whose window ends inside the buffer
+        out = self.buf[:0]
         if last >= self.next_row:
-            self.out[self.next_row : last + 1] = self._rows(self.next_row, last + 1)
+            out = self._rows(self.next_row, last + 1)
             self.next_row = last + 1
         if not final:  # keep what the next rows' windows need
             drop = self.next_row * N - half - self.buf_start
             if drop > 0:
                 self.buf = self.buf[drop:]
                 self.buf_start += drop
+        return out
+
+
+class FirDecimator:
+    """Filters and thins one system's step values, fed in order, block by block, through the
+    stages of ``fir``: ``push(rows)`` (first call: from step 0) writes every output row that is
+    complete into ``out``; ``finish()`` writes the rest (the end extended by reflection)."""
+
+    def __init__(self, fir: FirDesign, n_steps: int, out: np.ndarray):
+        self.stages = []
+        n_in = n_steps + 1
+        for st in fir.stages:
+            self.stages.append(_StageDecimator(st, n_in))
+            n_in = self.stages[-1].n_out
+        self.out = out
+        self.next_row = 0
+
+    def push(self, rows: np.ndarray) -> None:
+        for st in self.stages:
+            rows = st.push(rows)
+            if not len(rows):
+                return
+        self._write(rows)
+
+    def finish(self) -> None:
+        rows = None
+        for st in self.stages:
+            if rows is not None and len(rows):
+                more = st.push(rows)
+                tail = st.finish()
+                rows = more if not len(tail) else (tail if not len(more) else np.concatenate([more, tail]))
+            else:
+                rows = st.finish()
+        if rows is not None and len(rows):
+            self._write(rows)
+
+    def _write(self, rows: np.ndarray) -> None:
+        self.out[self.next_row : self.next_row + len(rows)] = rows
+        self.next_row += len(rows)
