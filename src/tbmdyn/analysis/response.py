@@ -26,9 +26,10 @@ import numpy as np
 import pandas as pd
 
 from tbmdyn.analysis.forcing import generalized_load
-from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch
+from tbmdyn.analysis.newmark import BlockStats, MeshVariation, NonFiniteResponse, integrate, integrate_batch
 from tbmdyn.errors import InputError
 from tbmdyn.model.labels import LOAD_NAMES, bodies_of, display_unit, dofs_of, motor_dofs, parse_label, radial_dofs
+from tbmdyn.model.system import strain_energy_damping
 from tbmdyn.model.tbm import TBMModel
 
 if TYPE_CHECKING:
@@ -61,12 +62,28 @@ def motor_indices(tbm: TBMModel) -> tuple[int, ...]:
 
 
 def controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarray, np.ndarray]:
-    """(C, K) with each motor's speed loop added as a dashpot and spring to ground."""
-    C = tbm.matrices.C.copy()
-    K = tbm.matrices.K.copy()
+    """(C, K) with each motor's speed loop added as a spring and a dashpot to ground.
+
+    With modal damping (docs/model.md §6) the damping is rebuilt on the undamped modes of the
+    time-domain stiffness: each loop is a link to ground whose spring adds to the modes' strain
+    energy and whose dashpot damps each mode by its modal projection, so the time-domain system
+    stays classically damped. With link or Rayleigh damping the dashpots are added as they are.
+    """
+    mats = tbm.matrices
+    C = mats.C.copy()
+    K = mats.K.copy()
     for i in control.motor_dofs:
         K[i, i] += control.stiffness
         C[i, i] += control.damping
+    if tbm.machine.damping.model == "modal":
+        n, motors = len(tbm.dofs), list(control.motor_dofs)
+        loops = np.zeros((len(motors), n))
+        loops[np.arange(len(motors)), motors] = 1.0
+        G = np.vstack([mats.G, loops])
+        k = np.concatenate([mats.k, np.full(len(motors), control.stiffness)])
+        ratio = np.concatenate([mats.ratio, np.zeros(len(motors))])
+        c = np.concatenate([np.zeros(len(mats.k)), np.full(len(motors), control.damping)])
+        C = strain_energy_damping(mats.M, K, G, k, ratio, c).C
     return C, K
 
 
@@ -101,6 +118,7 @@ class ResponseResult:
     static: np.ndarray
     force: np.ndarray | None
     attrs: dict[str, Any] = field(default_factory=dict)
+    block_stats: BlockStats | None = field(default=None, repr=False)
 
     @property
     def sample_interval(self) -> float:
@@ -140,20 +158,33 @@ class ResponseResult:
         return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(LOAD_NAMES))
 
     def summary(self, transient: float | None = None) -> pd.DataFrame:
-        """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad)."""
-        x = self.displacement[self.window(transient)]
-        return _stats(x, list(self.dofs))
+        """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad).
+
+        From every integration step after the transient (the full-rate statistics the kernel
+        accumulates, docs/model.md §9), not from the kept output samples; a result without them
+        (e.g. read back from a file) uses the samples.
+        """
+        window = self.window(transient)
+        if self.block_stats is None:
+            return _stats(self.displacement[window], list(self.dofs))
+        _, mean, rms, lo, hi = self.block_stats.window(window.start)
+        lo, hi = self.static + lo, self.static + hi
+        return pd.DataFrame({"mean": self.static + mean, "rms": rms, "p2p": hi - lo,
+                             "max_abs": np.maximum(np.abs(lo), np.abs(hi))},
+                            index=pd.Index(list(self.dofs), name="dof"))
 
     def body_summary(self, transient: float | None = None) -> pd.DataFrame:
         """Per body and component, in mm (translations) or mrad (rotations), with the radial
         magnitude of each body that has radial DOFs (:func:`tbmdyn.model.labels.radial_dofs`:
         ``sqrt(x^2 + y^2)``, a pinion's ``sqrt(h^2 + v^2)``, a split's ``|mu|``)."""
         x = self.displacement[self.window(transient)]
-        cols, labels = [x], list(self.dofs)
+        cols, labels = [], []
         for body, idx in _radial_columns(self.dofs).items():
             cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
             labels.append(f"{body}.radial")
-        frame = _stats(np.hstack(cols), labels)
+        radial = _stats(np.hstack(cols), labels) if cols else None
+        frame = pd.concat([self.summary(transient), radial]) if radial is not None else self.summary(transient)
+        labels = list(frame.index)
         scales, units = zip(*(display_unit(lb) for lb in labels), strict=True)
         frame = frame.mul(np.array(scales), axis=0)
         frame["unit"] = list(units)
@@ -313,6 +344,19 @@ def _radial_columns(dofs: Sequence[str]) -> dict[str, list[int]]:
     return out
 
 
+def check_meshes_in_compression(tbm: TBMModel, x: np.ndarray) -> None:
+    """Refuse a static state in which a gear mesh is pulled (its deflection ``g_j . x`` <= 0).
+
+    The teeth can only push: a mesh in tension means the line of action points against the
+    drive direction (``drive.line_of_action``) for the load's torque (docs/model.md §4).
+    """
+    p = tbm.mesh_vectors @ x
+    if len(p) and np.any(p <= 0.0):
+        j = int(np.argmin(p))
+        raise InputError(f"the gear meshes are in tension under the mean load (mesh {j + 1}: {p[j] * 1e6:.1f} um): "
+                         f"the line of action points against the drive; use the other sign", key="drive.line_of_action")
+
+
 def check_step(tbm: TBMModel, dt: float, *, force_dt: bool = False) -> None:
     """Refuse a dt that cannot resolve the mesh period (unless forced)."""
     if not dt > 0:
@@ -344,7 +388,8 @@ def load_signature(tbm: TBMModel, seed: int | None = None) -> dict[str, Any]:
     sig: dict[str, Any] = {"loads": machine.loads.model_dump(mode="json"),
                            "operation": machine.operation.model_dump(mode="json")}
     sig.update({f"cutterhead.{f}": getattr(machine.cutterhead, f) for f in LOAD_CUTTERHEAD_FIELDS})
-    sig.update({"dofs": list(tbm.dofs), "solver.beta": machine.solver.beta, "solver.gamma": machine.solver.gamma})
+    sig.update({"dofs": list(tbm.dofs), "solver.beta": machine.solver.beta, "solver.gamma": machine.solver.gamma,
+                "solver.output_filter": machine.solver.output_filter})
     return sig
 
 
@@ -425,11 +470,12 @@ class _Run:
         C, K = controlled_matrices(tbm, control)
         f_static = mean_f + motor_u
         x_s = np.linalg.solve(K, f_static)
+        check_meshes_in_compression(tbm, x_s)
         mesh = None
         if machine.drive.mesh_model == "time-varying" and len(tbm.mesh_links):
             mesh = MeshVariation.rectangular(
                 tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=d.mesh_frequency_hz,
-                contact_ratio=machine.drive.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
+                contact_ratio=d.contact_ratio, ratio_low_high=machine.drive.mesh_stiffness_ratio,
                 phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s,
                 te_amplitude=machine.drive.transmission_error)
         y0 = np.zeros(n) if machine.solver.start == "static" else -x_s
@@ -474,7 +520,7 @@ def check_output_size(n_dofs: int, duration: float, dt: float, output_every: int
     """Refuse a run whose output would exceed :data:`MAX_OUTPUT_BYTES` (before any work)."""
     n_steps = round(duration / dt)
     n_out = n_steps // output_every + 1
-    arrays = 3 if save_forces else 2
+    arrays = (3 if save_forces else 2) + 4  # + the full-rate statistics per output block
     need = n_out * n_dofs * 8 * arrays
     if need > MAX_OUTPUT_BYTES:
         raise InputError(f"the output would take {need / 1024**3:.1f} GiB "
@@ -541,11 +587,12 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
             r = runs[0]
             res = [integrate(r.tbm.matrices.M, r.C, r.K, force, dt, n_steps, mesh=r.mesh, beta=solver.beta,
                              gamma=solver.gamma, x0=r.y0, v0=np.zeros(n), output_every=output_every,
-                             chunk_steps=chunk_steps, on_chunk=on_progress)]
+                             chunk_steps=chunk_steps, on_chunk=on_progress, output_filter=solver.output_filter)]
         else:
             res = integrate_batch([(r.tbm.matrices.M, r.C, r.K, r.mesh, r.y0, np.zeros(n)) for r in runs], force,
                                   dt, n_steps, beta=solver.beta, gamma=solver.gamma, output_every=output_every,
-                                  chunk_steps=chunk_steps, on_chunk=on_progress)
+                                  chunk_steps=chunk_steps, on_chunk=on_progress,
+                                  output_filter=solver.output_filter)
     except NonFiniteResponse as exc:
         which = "" if exc.system is None else f"machine {exc.system}: "
         dofs = tbms[exc.system or 0].dofs
@@ -565,8 +612,12 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
                  "tbmdyn_version": __version__, "dt": dt, "output_every": output_every,
                  "beta": solver.beta, "gamma": solver.gamma, "start": machine.solver.start,
                  "mesh_model": machine.drive.mesh_model, "speed_rpm": machine.operation.speed_rpm,
-                 "motor_mean_torque_nm": r.control.mean_torque, "factorizations": rb.factorizations}
+                 "motor_mean_torque_nm": r.control.mean_torque, "factorizations": rb.factorizations,
+                 "summary": "full-rate: every step after the transient", **rb.filter_attrs}
+        if not rb.filter_attrs:
+            attrs["output_filter"] = "none: every N-th step kept as it is" if output_every > 1 else "none"
         out.append(ResponseResult(time=rb.time, dofs=tuple(r.tbm.dofs), displacement=rb.displacement + r.x_s,
                                   velocity=rb.velocity, loads=keep_loads if b == 0 else keep_loads.copy(),
-                                  static=r.x_s, force=None if keep_force is None else keep_force[b], attrs=attrs))
+                                  static=r.x_s, force=None if keep_force is None else keep_force[b], attrs=attrs,
+                                  block_stats=rb.block_stats))
     return out

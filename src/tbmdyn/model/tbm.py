@@ -12,6 +12,7 @@ at its azimuth on radius r_g - r_p (internal ring gear) or r_g + r_p (external).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ from tbmdyn.model.system import (
     TorsionSpring,
     radial,
     rayleigh_coefficients,
+    strain_energy_damping,
     tangential,
 )
 
@@ -72,9 +74,12 @@ class TBMModel:
 
     @property
     def mesh_phases(self) -> np.ndarray:
-        """Phase offset of each mesh, frac(Z_g * phi_j / 2 pi) (docs/model.md §4)."""
+        """Phase offset of each mesh in the wave ``frac(f_m t + phase_j)``: a lag of
+        frac(Z_g * phi_j / 2 pi) mesh periods, ``phase_j = frac(-Z_g phi_j / 2 pi)``: under the
+        +Omega rotation a tooth reaches a larger azimuth later (docs/model.md §4)."""
         phi = np.radians(self.machine.drive.pinion_azimuths_deg)
-        return np.mod(self.machine.ring.teeth * phi / (2 * math.pi), 1.0)
+        phase = np.mod(-self.machine.ring.teeth * phi / (2 * math.pi), 1.0)
+        return np.where(phase >= 1.0, 0.0, phase)
 
     def rigid_rotation_shape(self) -> np.ndarray:
         """The kinematic shape of the free drive rotation: cutterhead/ring turn by 1 rad."""
@@ -113,8 +118,12 @@ def tbm_bodies(machine: Machine, d: Derived) -> list[Body]:
     ch, drive, prop = machine.cutterhead, machine.drive, machine.propulsion
     bodies: list[Body] = []
     for i, az in enumerate(ch.split_azimuths_deg, start=1):
-        bodies.append(Body.polar(f"split{i}", math.radians(az), ch.split_radius, ch.split_mass,
-                                 dict(zip(SPLIT_DOFS, ("tangential", "radial", "axial"), strict=True))))
+        split = Body.polar(f"split{i}", math.radians(az), ch.split_radius, ch.split_mass,
+                           dict(zip(SPLIT_DOFS, ("tangential", "radial", "axial"), strict=True)))
+        if ch.split_inertia_z > 0:  # the split turns with its tangential motion: tau / a_L
+            extra = tuple(ch.split_inertia_z / ch.split_radius**2 if d == "tau" else 0.0 for d in SPLIT_DOFS)
+            split = dataclasses.replace(split, extra_mass=extra)
+        bodies.append(split)
     bodies.append(Body.rigid("center", ch.center_mass,
                              (d.center_inertia_xy, d.center_inertia_xy, d.center_inertia_z), dofs=CENTER_DOFS))
     bodies.append(Body.rigid("ring", machine.ring.mass,
@@ -155,12 +164,13 @@ def line_of_action(machine: Machine, d: Derived, azimuth: float) -> tuple[float,
     return tuple(float(v) for v in n)
 
 
-def _axial_springs(name: str, a: str, b: str, k_total: float, radius: float) -> list[Link]:
+def _axial_springs(name: str, a: str, b: str, k_total: float, radius: float,
+                   group: str = "structural") -> list[Link]:
     out: list[Link] = []
     for az in AXIAL_SPRING_AZIMUTHS_DEG:
         p = tuple(float(v) for v in radius * radial(math.radians(az)))
         out.append(Spring(f"{name}.axial{int(az)}", k_total / len(AXIAL_SPRING_AZIMUTHS_DEG),
-                          a=a, b=b, direction=EZ, point=p))
+                          group=group, a=a, b=b, direction=EZ, point=p))
     return out
 
 
@@ -191,9 +201,9 @@ def tbm_links(machine: Machine, d: Derived, bearing: BearingStiffness | None) ->
     k_br = bearing.radial if bearing else ring.bearing_radial_stiffness
     k_ba = bearing.axial if bearing else ring.bearing_axial_stiffness
     links += [
-        Spring("ring-shell.x", k_br, a="shell", b="ring", direction=EX),
-        Spring("ring-shell.y", k_br, a="shell", b="ring", direction=EY),
-        *_axial_springs("ring-shell", "shell", "ring", k_ba, ring.bolt_radius),
+        Spring("ring-shell.x", k_br, group="bearing", a="shell", b="ring", direction=EX),
+        Spring("ring-shell.y", k_br, group="bearing", a="shell", b="ring", direction=EY),
+        *_axial_springs("ring-shell", "shell", "ring", k_ba, ring.bolt_radius, group="bearing"),
         Spring("shell-ground.x", shell.ground_radial_stiffness, b="shell", direction=EX),
         Spring("shell-ground.y", shell.ground_radial_stiffness, b="shell", direction=EY),
         Spring("shell-beam.z", shell.beam_axial_stiffness, a="beam", b="shell", direction=EZ),
@@ -228,6 +238,13 @@ def tbm_links(machine: Machine, d: Derived, bearing: BearingStiffness | None) ->
     return links
 
 
+def damping_ratios(machine: Machine) -> dict[str, float]:
+    """The damping ratio of each link group (docs/model.md §6)."""
+    damp = machine.damping
+    return {"structural": damp.structural_ratio, "mesh": damp.mesh_ratio, "shaft": damp.shaft_ratio,
+            "bearing": damp.bearing_ratio}
+
+
 def build_tbm(machine: Machine, *, mean_thrust: float | None = None) -> TBMModel:
     """Compile ``machine`` into bodies, links and matrices.
 
@@ -237,19 +254,22 @@ def build_tbm(machine: Machine, *, mean_thrust: float | None = None) -> TBMModel
     d = derive(machine)
     bearing = _bearing(machine, d, mean_thrust)
     damp = machine.damping
-    ratios = {"structural": damp.structural_ratio, "mesh": damp.mesh_ratio,
-              "shaft": damp.shaft_ratio}
-    if damp.model == "rayleigh":
-        ratios = {}
-    model = Model(tbm_bodies(machine, d), tbm_links(machine, d, bearing), ratios)
+    ratios = damping_ratios(machine)
+    model = Model(tbm_bodies(machine, d), tbm_links(machine, d, bearing),
+                  ratios if damp.model == "link" else {})
     matrices = model.assemble()
     rayleigh = None
-    if damp.model == "rayleigh":
+    if damp.model == "modal":  # the ratios weight the strain energies; no per-link dashpots
+        ratio = Model(model.bodies, model.links, ratios).link_ratios()
+        mse = strain_energy_damping(matrices.M, matrices.K, matrices.G, matrices.k, ratio)
+        matrices = dataclasses.replace(matrices, C=mse.C, ratio=ratio)
+    elif damp.model == "rayleigh":
         alpha, beta = rayleigh_coefficients(damp.rayleigh_ratio, *damp.rayleigh_band_hz)
         rayleigh = (alpha, beta)
         matrices = Matrices(M=matrices.M, C=alpha * matrices.M + beta * matrices.K, K=matrices.K,
                             dofs=matrices.dofs, G=matrices.G, k=matrices.k, c=matrices.c,
-                            link_names=matrices.link_names, link_groups=matrices.link_groups)
+                            link_names=matrices.link_names, link_groups=matrices.link_groups,
+                            ratio=matrices.ratio)
     mesh_links = tuple(i for i, g in enumerate(matrices.link_groups) if g == "mesh")
     return TBMModel(machine=machine, derived=d, model=model, matrices=matrices,
                     mesh_links=mesh_links, bearing=bearing, rayleigh=rayleigh)
