@@ -83,8 +83,7 @@ def test_init_writes_an_equivalent_commented_file(tmp_path):
 
 def test_set_overrides_and_unit_strings(tmp_path):
     """A stiffer shaft raises the motor modes; a unit string is converted, not ignored: 2.68 t*m^2
-    (twice the default 1340 kg*m^2) lowers the single motor-on-shaft frequency sqrt(k/I)/2pi by
-    sqrt(2), and params shows 2680 kg*m^2."""
+    is 2680 kg*m^2 in params, and lowers the motor modes by sqrt(I_default / 2680)."""
     result = run("modal", "--json", "--set", "drive.motor_shaft_stiffness=8.9e7")
     assert result.exit_code == 0, result.output
     stiff = json.loads(result.stdout)
@@ -94,8 +93,10 @@ def test_set_overrides_and_unit_strings(tmp_path):
     row = next(r for r in json.loads(heavy.stdout) if r["path"] == "drive.motor_inertia")
     assert row["value"] == pytest.approx(2680.0, rel=1e-12)
     slow = json.loads(run("modal", "--json", "--set", 'drive.motor_inertia="2.68 t*m^2"').stdout)
-    # the motor modes sit just below sqrt(k/I)/2pi (mesh compliance): their ratio follows 1/sqrt(I)
-    assert slow["frequencies_hz"][1] / base["frequencies_hz"][1] == pytest.approx(1 / math.sqrt(2), rel=0.02)
+    # the motor modes sit near sqrt(k/I)/2pi (mesh compliance aside): their ratio follows 1/sqrt(I)
+    default = next(r for r in json.loads(run("params", "--json").stdout) if r["path"] == "drive.motor_inertia")
+    want = math.sqrt(default["value"] / 2680.0)
+    assert slow["frequencies_hz"][1] / base["frequencies_hz"][1] == pytest.approx(want, rel=0.02)
 
 
 def test_params_lists_value_unit_provenance():

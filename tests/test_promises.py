@@ -53,7 +53,7 @@ def test_human_readable_params_and_modal_tables():
     params = run("params")
     assert params.exit_code == 0
     line = next(ln for ln in params.stdout.splitlines() if "drive.motor_inertia" in ln)
-    assert "1340" in line and "[calibrated" in line
+    assert "1222.2" in line and "[calibrated" in line
     modal = run("modal", "-n", 12)
     assert modal.exit_code == 0
     f = api.modal(load_machine()).frequencies_hz

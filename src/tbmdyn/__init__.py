@@ -46,7 +46,7 @@ _EXPORTS = {
     "ModalResult": "tbmdyn.analysis.modal",
     "CampbellResult": "tbmdyn.analysis.resonance",
     "StaticResult": "tbmdyn.analysis.static",
-    "ResponseResult": "tbmdyn.analysis.response",
+    "ResponseResult": "tbmdyn.analysis.response_data",
     # many machines
     "sweep": ("tbmdyn.studies.sweep", "run_sweep"),
     "build_cases": "tbmdyn.studies.cases",
@@ -110,7 +110,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names load on first use
     from tbmdyn.analysis.modal import ModalResult
     from tbmdyn.analysis.resonance import CampbellResult
-    from tbmdyn.analysis.response import ResponseResult
+    from tbmdyn.analysis.response_data import ResponseResult
     from tbmdyn.analysis.static import StaticResult
     from tbmdyn.api import ModalReport, build, modal, simulate, static
     from tbmdyn.machine.loader import load_machine

@@ -19,7 +19,16 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from tbmdyn.errors import InputError, check_seed, finite_json
+from tbmdyn.cli_output import (
+    ProgressBar,
+    cli_message,
+    dumps,
+    make_console,
+    print_modal,
+    print_summary,
+    print_sweep,
+)
+from tbmdyn.errors import InputError, check_seed
 
 _STATE = {"main": False}
 """``main``: running as the ``tbmdyn`` program (an interrupt then ends the process at once)."""
@@ -79,33 +88,6 @@ SetOpt = Annotated[list[str] | None, typer.Option("--set", help="override PATH=V
 JsonOpt = Annotated[bool, typer.Option("--json", help="machine-readable JSON on stdout")]
 
 
-FLAGS = {
-    "overrides": "--set", "output": "--output", "store": "--output", "out_dir": "--output",
-    "duration": "--duration", "dt": "--dt", "transient": "--transient", "seed": "--seed",
-    "seed_mode": "--seed-mode", "jobs": "--jobs", "workers": "--workers", "scheduler": "--scheduler",
-    "metrics": "--metric", "vary": "--vary", "cases": "--cases", "replicates": "--replicates",
-    "parameter": "--parameter", "bounds": "--bounds", "repeats": "--repeats", "refits": "--refits",
-    "maxiter": "--maxiter", "xatol": "--xatol", "export": "--export", "output_every": "--output-every",
-    "output_rate": "--output-rate", "summary_json": "--summary-json",
-}
-"""Library parameter names (in :class:`InputError` source and key) -> the flags that set them."""
-HINTS = {
-    "write another store, or overwrite this one": "use another --output, or --overwrite",
-    "keep every N-th step, N >=": "use --output-every N with N >=",
-    "keep every N-th step, N <=": "use --output-every N with N <=",
-}
-"""Library hints -> their command-line wording."""
-
-
-def cli_message(err: InputError) -> str:
-    """The one-line message of ``err`` in the command line's words (flags, not parameter names)."""
-    reason = err.reason
-    for words, flags in HINTS.items():
-        reason = reason.replace(words, flags)
-    return InputError(reason, source=FLAGS.get(err.source or "", err.source),
-                      key=FLAGS.get(err.key or "", err.key)).message
-
-
 def _fail(message: str, code: int) -> None:
     sys.stderr.write(f"tbmdyn: error: {message}\n")
     raise typer.Exit(code)
@@ -154,20 +136,6 @@ def _machine(config: Path | None, overrides: list[str] | None):
     return load_machine(config, overrides or ())
 
 
-def _console(stderr: bool = False):
-    """Rich console; piped output gets a fixed 140 columns so tables do not fold."""
-    from rich.console import Console
-
-    stream = sys.stderr if stderr else sys.stdout
-    width = None if stream.isatty() else 140
-    return Console(stderr=stderr, highlight=False, markup=False, emoji=False, soft_wrap=False, width=width)
-
-
-def _dumps(doc: Any) -> str:
-    """Strict JSON: NaN and infinities become null."""
-    return json.dumps(finite_json(doc), indent=1, allow_nan=False)
-
-
 @app.command()
 @guarded
 def init(output: Annotated[Path, typer.Option("--output", "-o", help="file to write")],
@@ -181,7 +149,7 @@ def init(output: Annotated[Path, typer.Option("--output", "-o", help="file to wr
     if output.exists() and not force:
         raise InputError("file exists (use --force to overwrite)", source=str(output), key="--output")
     write_text_atomic(output, commented_toml(_machine(config, set_)))
-    _console(stderr=True).print(f"wrote {output}")
+    make_console(stderr=True).print(f"wrote {output}")
 
 
 @app.command()
@@ -203,7 +171,7 @@ def params(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     for row in parameter_rows(machine):
         value = f"{row.value:.6g}" if isinstance(row.value, float) else str(row.value)
         table.add_row(row.path, value, row.unit, Text(row.provenance, style="bold" if row.flagged else ""))
-    _console().print(table)
+    make_console().print(table)
 
 
 @app.command()
@@ -218,47 +186,9 @@ def modal(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fals
         raise InputError(f"must be >= 0, got {n}", key="-n")
     report = api.modal(_machine(config, set_))
     if as_json:
-        sys.stdout.write(_dumps(report.to_json_dict(n)) + "\n")
+        sys.stdout.write(dumps(report.to_json_dict(n)) + "\n")
         return
-    _print_modal(report, 20 if n is None else n)
-
-
-def _print_modal(report, n: int) -> None:
-    from rich.table import Table
-    from rich.text import Text
-
-    console = _console()
-    tbm = report.tbm
-    table = Table(title=f"{tbm.machine.name}: {len(tbm.dofs)} DOFs, first {min(n, len(tbm.dofs))} "
-                  "modes")
-    for col in ("mode", "f (Hz)", "class", "dominant body", "energy"):
-        table.add_column(col, justify="right" if col in ("mode", "f (Hz)", "energy") else "left")
-    frame = report.modes.table(n)
-    for mode, row in frame.iterrows():
-        table.add_row(str(mode), f"{row.frequency_hz:.2f}", row["class"], row.dominant_body,
-                      f"{row.dominant_fraction:.0%}")
-    console.print(table)
-    gears = Table(title="Rotation and mesh frequencies (paper Table 4)")
-    for col in ("component", "teeth", "speed (rpm)", "rotation (Hz)", "mesh (Hz)"):
-        gears.add_column(col)
-    for name, row in report.gears.iterrows():
-        gears.add_row(str(name), str(int(row.teeth)), f"{row.speed_rpm:.2f}",
-                      f"{row.rotation_frequency_hz:.3f}", f"{row.mesh_frequency_hz:.2f}")
-    console.print(gears)
-    camp = report.campbell
-    lo, hi = camp.speed_range_rpm
-    speeds = ", ".join(f"{s:.2f}" for s in camp.speeds_to_avoid_rpm) or "none"
-    console.print(f"Speeds to avoid in {lo:g}-{hi:g} rpm (an order within {camp.margin:.0%} of a "
-                  f"natural frequency): {speeds}")
-    for c in camp.crossings:
-        console.print(f"  {c.speed_rpm:6.2f} rpm  {c.order:<26} mode {c.mode:>2} at "
-                      f"{c.frequency_hz:7.2f} Hz  (avoid {c.band_rpm[0]:.2f}-{c.band_rpm[1]:.2f})")
-    warn = camp.operating_point_warnings()
-    if warn:
-        console.print(Text.assemble(("Warning", "bold"), f": the operating speed {camp.operating_speed_rpm:g} rpm "
-                                    "is inside an avoidance band."))
-    else:
-        console.print(f"The operating speed {camp.operating_speed_rpm:g} rpm is clear of all bands.")
+    print_modal(report, 20 if n is None else n)
 
 
 @app.command()
@@ -293,7 +223,7 @@ def matrices(output: Annotated[Path, typer.Option("--output", "-o", help=".npz o
             import scipy.io
 
             scipy.io.savemat(tmp, {**data, "dofs": np.array(mats.dofs, dtype=object)})
-    _console(stderr=True).print(f"wrote {output} ({len(mats.dofs)} DOFs)")
+    make_console(stderr=True).print(f"wrote {output} ({len(mats.dofs)} DOFs)")
 
 
 @app.command()
@@ -313,7 +243,7 @@ def calibrate(param: Annotated[list[str], typer.Option("--param", help="PATH=LO:
         return
     from rich.table import Table
 
-    console = _console()
+    console = make_console()
     table = Table(title="Fitted parameters (SI)")
     for col in ("parameter", "start", "fitted"):
         table.add_column(col, justify="left" if col == "parameter" else "right")
@@ -340,7 +270,7 @@ def static(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     if as_json:
         doc = {"dofs": list(result.dofs), "displacement": [float(v) for v in result.displacement],
                "motor_torque_nm": result.motor_torque, "residual": result.residual}
-        sys.stdout.write(_dumps(doc) + "\n")
+        sys.stdout.write(dumps(doc) + "\n")
         return
     from rich.table import Table
 
@@ -349,7 +279,7 @@ def static(config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = Fal
     table.add_column("value", justify="right")
     for label, value in zip(result.dofs, result.displacement, strict=True):
         table.add_row(label, f"{value * 1e3:.4f}")
-    console = _console()
+    console = make_console()
     console.print(table)
     console.print(f"motor torque per motor {result.motor_torque / 1e3:.1f} kN*m")
 
@@ -393,7 +323,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
     n_out = api.check_simulation(tbm, duration=duration, dt=dt, output_every=output_every, transient=transient,
                                  save_forces=save_forces)
     check_free_space(output, n_out * (len(tbm.dofs) * (3 if save_forces else 2) + 7) * 8)
-    with _Progress("integrating") as advance:
+    with ProgressBar("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
                               save_forces=save_forces, force_dt=force_dt, on_progress=advance)
     result.to_netcdf(output)
@@ -406,50 +336,8 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
                "rows": [{"body": b, "component": c, **{k: (v if isinstance(v, str) else float(v))
                                                        for k, v in row.items()}}
                         for (b, c), row in table.iterrows()]}
-        write_text_atomic(summary_json, _dumps(doc) + "\n", key="summary_json")
-    _print_summary(table, result, output)
-
-
-def _print_summary(table, result, output: Path) -> None:
-    from rich.table import Table
-
-    console = _console()
-    view = Table(title=f"Displacement summary after {result.default_transient():g} s "
-                 f"(seed {result.attrs['seed']}; mm, mrad)")
-    for col in ("body", "component", "mean", "RMS", "p-p", "max |x|", "unit"):
-        view.add_column(col, justify="left" if col in ("body", "component", "unit") else "right")
-    for (body, comp), row in table.iterrows():
-        view.add_row(body, comp, f"{row['mean']:.4g}", f"{row.rms:.4g}", f"{row.p2p:.4g}",
-                     f"{row.max_abs:.4g}", row.unit)
-    console.print(view)
-    console.print(f"wrote {output}: {len(result.time)} samples of {len(result.dofs)} DOFs")
-
-
-class _Progress:
-    """A rich progress bar on a terminal (stderr), silent otherwise; yields an advance callback."""
-
-    def __init__(self, what: str):
-        self.what = what
-        self._bar = None
-
-    def __enter__(self):
-        if not sys.stderr.isatty():
-            return lambda done, total: None
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-        self._bar = Progress(TextColumn(self.what), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                             TimeRemainingColumn(), console=_console(stderr=True), transient=True)
-        self._bar.start()
-        task = self._bar.add_task(self.what, total=1)
-
-        def advance(done: int, total: int) -> None:
-            self._bar.update(task, completed=done, total=max(total, 1))
-
-        return advance
-
-    def __exit__(self, *exc) -> None:
-        if self._bar is not None:
-            self._bar.stop()
+        write_text_atomic(summary_json, dumps(doc) + "\n", key="summary_json")
+    print_summary(table, result, output)
 
 
 # --- parameter studies: sweep, study, optimize (tbmdyn.studies.sweep / studies / optimize) ---
@@ -494,37 +382,13 @@ def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a 
     case_list = build_cases(machine, vary or [], cases)
     result = run_sweep(machine, case_list, metrics, output, run=run, execution=execution, seed_mode=seed_mode,
                        overwrite=overwrite)
-    _print_sweep(result)
+    print_sweep(result)
     statuses = result.frame()["status"]
     if result.computed and not (statuses == "done").any():
         first = result.frame()["error"][statuses == "failed"]
         reason = first.iloc[0] if len(first) else "no case finished"
         all_input = result.input_failed == result.failed == result.computed
         _fail(f"every case failed, e.g. {reason}", 2 if all_input else 1)
-
-
-def _print_sweep(result, max_rows: int = 40) -> None:
-    from rich.table import Table
-
-    frame = result.frame()
-    console = _console()
-    table = Table(title=f"{result.store}: {len(frame)} cases (SI units: m, rad, Hz)")
-    cols = [c for c in frame.columns if c not in ("error", "seed", "case_key")]
-    for col in ["case", *cols]:
-        table.add_column(str(col), justify="right", overflow="fold")
-    for case, row in frame.head(max_rows).iterrows():
-        table.add_row(str(case), *[f"{row[c]:.5g}" if isinstance(row[c], float) else str(row[c]) for c in cols])
-    console.print(table)
-    if len(frame) > max_rows:
-        console.print(f"... {len(frame) - max_rows} more cases in the store")
-    counts = frame["status"].value_counts()
-    console.print(f"{counts.get('done', 0)} done, {counts.get('failed', 0)} failed, {counts.get('pending', 0)} "
-                  f"pending; computed {result.computed}, kept {result.skipped} from the store, in "
-                  f"{result.elapsed_s:.1f} s on {result.executor}")
-    failed = frame[frame["status"] == "failed"]
-    if len(failed):
-        sys.stderr.write(f"tbmdyn: warning: {len(failed)} case(s) failed, e.g. case {failed.index[0]}: "
-                         f"{failed['error'].iloc[0]}\n")
 
 
 @app.command()
@@ -549,7 +413,7 @@ def study(name: Annotated[str, typer.Argument(help="mass-ratio, speed, layout, m
     execution = Execution(jobs=jobs, workers=workers, scheduler=scheduler, progress=True)
     results = run_studies(name, machine, output, run=run, execution=execution, replicates=replicates, quick=quick,
                           overwrite=overwrite)
-    console = _console()
+    console = make_console()
     for res in results:
         table = Table(title=f"{res.title} (paper {res.figure_ref}): {res.settings['description']}")
         for col in ("quantity", "ours", "paper", "verdict"):
@@ -586,9 +450,9 @@ def optimize(parameter: Annotated[str, typer.Option("--parameter", help="machine
                           transient=transient, seed=seed), execution=Execution(jobs=jobs), maximize=maximize,
                           xatol=xatol, maxiter=maxiter, repeats=repeats, refits=refits)
     if as_json:
-        sys.stdout.write(_dumps(result.to_dict()) + "\n")
+        sys.stdout.write(dumps(result.to_dict()) + "\n")
         return
-    console = _console()
+    console = make_console()
     for line in result.lines():
         console.print(line)
 
@@ -615,7 +479,7 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
                               overrides=set_ or (), progress=stage)
     for warning in result.warnings:
         sys.stderr.write(f"tbmdyn: warning: {warning}\n")
-    _console(stderr=True).print(f"wrote {result.index} ({result.size_bytes / 1e6:.1f} MB, "
+    make_console(stderr=True).print(f"wrote {result.index} ({result.size_bytes / 1e6:.1f} MB, "
                                 f"{result.seconds:.0f} s)")
 
 

@@ -1,0 +1,270 @@
+"""The result of a time response: time histories of every DOF, the loads behind them, their
+summaries, spectra, figures and files (docs/formats.md, the simulate dataset)."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from tbmdyn.analysis.newmark import BlockStats
+from tbmdyn.errors import InputError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+from tbmdyn.model.labels import LOAD_NAMES, bodies_of, display_unit, dofs_of, parse_label, radial_dofs
+
+__all__ = ["IN_MEMORY_NETCDF_BYTES", "ResponseResult"]
+
+IN_MEMORY_NETCDF_BYTES = 256 * 1024**2
+"""A NetCDF file up to this size is built in memory and written in one go (a full disk is then a
+clean error, never a crash inside HDF5); larger ones are written by HDF5 after a free-space check."""
+
+
+@dataclass
+class ResponseResult:
+    """Time histories of every DOF, the loads behind them and their summary.
+
+    ``displacement``/``velocity`` (n_out, n) in m, rad (and per s); ``loads`` (n_out, 6) the
+    paper's F_L, T_L, M_X, M_Y, F_X, F_Y (N, N*m); ``force`` (n_out, n) the generalized force
+    when saved. ``static`` is the equilibrium the motion was integrated about.
+    """
+
+    time: np.ndarray
+    dofs: tuple[str, ...]
+    displacement: np.ndarray
+    velocity: np.ndarray
+    loads: np.ndarray
+    static: np.ndarray
+    force: np.ndarray | None
+    attrs: dict[str, Any] = field(default_factory=dict)
+    block_stats: BlockStats | None = field(default=None, repr=False)
+
+    @property
+    def sample_interval(self) -> float:
+        """Time between output samples, s (NaN with one sample)."""
+        return float(self.time[1] - self.time[0]) if len(self.time) > 1 else math.nan
+
+    def default_transient(self) -> float:
+        """Window skipped by default: 10 % of the record, at most 1 s."""
+        return min(1.0, 0.1 * float(self.time[-1] - self.time[0]))
+
+    def window(self, transient: float | None = None) -> slice:
+        """The output samples after ``transient`` seconds (default :meth:`default_transient`)."""
+        skip = self.default_transient() if transient is None else transient
+        start = int(np.searchsorted(self.time, self.time[0] + skip - 1e-12))
+        if start >= len(self.time) - 1:
+            raise InputError(f"transient {skip:g} s leaves no samples of the {self.time[-1]:g} s record",
+                             key="transient")
+        return slice(start, None)
+
+    def index(self, label: str) -> int:
+        """Column of DOF ``label`` in the arrays; KeyError for an unknown label."""
+        try:
+            return self.dofs.index(label)
+        except ValueError:
+            raise KeyError(f"no DOF {label!r}") from None
+
+    def select(self, labels: str | Sequence[str]) -> pd.DataFrame:
+        """Displacement time histories of ``labels`` (a label, a list, or a body name)."""
+        if isinstance(labels, str):
+            labels = [labels] if labels in self.dofs else dofs_of(labels, self.dofs)
+        cols = [self.index(lb) for lb in labels]
+        return pd.DataFrame(self.displacement[:, cols], index=pd.Index(self.time, name="time_s"),
+                            columns=list(labels))
+
+    def loads_frame(self) -> pd.DataFrame:
+        """The cutting loads F_L, T_L, M_X, M_Y, F_X, F_Y (N, N*m) over time (s)."""
+        return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(LOAD_NAMES))
+
+    def summary(self, transient: float | None = None) -> pd.DataFrame:
+        """Per DOF: mean, RMS about the mean, peak-to-peak, max |x| (SI: m or rad).
+
+        From every integration step after the transient (the full-rate statistics the kernel
+        accumulates, docs/model.md §9), not from the kept output samples; a result without them
+        (e.g. read back from a file) uses the samples.
+        """
+        window = self.window(transient)
+        if self.block_stats is None:
+            return _stats(self.displacement[window], list(self.dofs))
+        _, mean, rms, lo, hi = self.block_stats.window(window.start)
+        lo, hi = self.static + lo, self.static + hi
+        return pd.DataFrame({"mean": self.static + mean, "rms": rms, "p2p": hi - lo,
+                             "max_abs": np.maximum(np.abs(lo), np.abs(hi))},
+                            index=pd.Index(list(self.dofs), name="dof"))
+
+    def body_summary(self, transient: float | None = None) -> pd.DataFrame:
+        """Per body and component, in mm (translations) or mrad (rotations), with the radial
+        magnitude of each body that has radial DOFs (:func:`tbmdyn.model.labels.radial_dofs`:
+        ``sqrt(x^2 + y^2)``, a pinion's ``sqrt(h^2 + v^2)``, a split's ``|mu|``)."""
+        x = self.displacement[self.window(transient)]
+        cols, labels = [], []
+        for body, idx in _radial_columns(self.dofs).items():
+            cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
+            labels.append(f"{body}.radial")
+        radial = _stats(np.hstack(cols), labels) if cols else None
+        frame = pd.concat([self.summary(transient), radial]) if radial is not None else self.summary(transient)
+        labels = list(frame.index)
+        scales, units = zip(*(display_unit(lb) for lb in labels), strict=True)
+        frame = frame.mul(np.array(scales), axis=0)
+        frame["unit"] = list(units)
+        parts = [parse_label(lb) for lb in labels]
+        frame.index = pd.MultiIndex.from_arrays([[b for b, _ in parts], [c for _, c in parts]],
+                                                names=["body", "component"])
+        return frame
+
+    def spectrum(self, label: str, transient: float | None = None, nperseg: int | None = None
+                 ) -> pd.Series:
+        """Welch power spectral density of a DOF's displacement (unit^2/Hz) over frequency (Hz)."""
+        from scipy.signal import welch
+
+        x = self.displacement[self.window(transient), self.index(label)]
+        fs = 1.0 / self.sample_interval
+        seg = nperseg or min(len(x), max(256, int(4 * fs)))
+        f, p = welch(x - x.mean(), fs=fs, nperseg=seg)
+        return pd.Series(p, index=pd.Index(f, name="frequency_hz"), name=label)
+
+    def spectra_frame(self, transient: float | None = None) -> pd.DataFrame:
+        """:meth:`spectrum` of every DOF: columns the DOF labels, index the frequency (Hz)."""
+        spectra = [self.spectrum(label, transient) for label in self.dofs]
+        return pd.DataFrame({s.name: s.to_numpy() for s in spectra}, index=spectra[0].index)
+
+    def plot(self, kind: str = "time", *, dofs: Sequence[str] | None = None,
+             mesh_frequency_hz: float | None = None, f_max: float = 120.0) -> Figure:
+        """Draw the response as a :class:`matplotlib.figure.Figure` (no pyplot, no GUI needed).
+
+        Parameters
+        ----------
+        kind : {"time", "loads", "spectra"}
+            ``"time"``: the displacement of every DOF over time, one panel per DOF (mm; rotations
+            in mrad); ``"loads"``: the six cutterhead loads over time (kN, kN·m); ``"spectra"``:
+            the Welch PSD of every DOF after the transient, one panel per body.
+        dofs : sequence of str, optional
+            ``"time"`` only: the DOF labels to draw (default all, in model order).
+        mesh_frequency_hz : float, optional
+            ``"spectra"`` only: mark the gear mesh frequency and its harmonics (dotted).
+        f_max : float
+            ``"spectra"`` only: the highest frequency shown, Hz.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One axes per DOF (``"time"``), per load (``"loads"``) or per body (``"spectra"``);
+            unused panels of the grid are hidden.
+
+        Examples
+        --------
+        >>> from tbmdyn import api
+        >>> sim = api.simulate(api.load_machine(None), duration=0.5)
+        >>> fig = sim.plot("time", dofs=["center.z", "center.rz"])
+        >>> [ax.get_title(loc="left") for ax in fig.axes if ax.get_visible()]
+        ['center.z (mm)', 'center.rz (mrad)']
+        >>> fig = sim.plot("loads")
+        >>> fig.axes[0].get_ylabel()
+        'kN'
+        """
+        from tbmdyn.analysis.figures import response as figures
+
+        if kind == "time":
+            return figures.plot_time_histories(self, dofs)
+        if kind == "loads":
+            return figures.plot_loads(self)
+        if kind == "spectra":
+            return figures.plot_spectra(self, mesh_frequency_hz, f_max)
+        raise ValueError(f"kind must be 'time', 'loads' or 'spectra', got {kind!r}")
+
+    def to_xarray(self):
+        """The dataset ``tbmdyn simulate`` writes (docs/formats.md), as an :class:`xarray.Dataset`."""
+        import xarray as xr
+
+        data = {
+            "displacement": (("time", "dof"), self.displacement, {"units": "m or rad"}),
+            "velocity": (("time", "dof"), self.velocity, {"units": "m/s or rad/s"}),
+            "loads": (("time", "load"), self.loads, {"units": "N or N*m",
+                                                     "long_name": "cutting loads F_L T_L M_X M_Y F_X F_Y"}),
+            "static": (("dof",), self.static, {"units": "m or rad"}),
+        }
+        if self.force is not None:
+            data["force"] = (("time", "dof"), self.force, {"units": "N or N*m"})
+        return xr.Dataset(data, coords={"time": ("time", self.time, {"units": "s"}),
+                                        "dof": list(self.dofs), "load": list(LOAD_NAMES)},
+                          attrs=dict(self.attrs))
+
+    def to_netcdf(self, path) -> None:
+        """Write the dataset of :meth:`to_xarray` as NetCDF4 (h5netcdf), atomically.
+
+        Written with h5netcdf directly: the same file xarray writes, without paying xarray's
+        import and duck-array detection (about a second) in every ``tbmdyn simulate``.
+        """
+        import io
+
+        from tbmdyn.files import atomic_path, check_free_space, deferred_signals
+
+        size = self.netcdf_bytes()
+        check_free_space(path, size)
+        with atomic_path(path) as tmp, deferred_signals():
+            if size <= IN_MEMORY_NETCDF_BYTES:  # built in memory, then one plain write: a full disk is an OSError
+                buffer = io.BytesIO()
+                self._write_netcdf(buffer)
+                with open(tmp, "wb") as fh:
+                    fh.write(buffer.getbuffer())
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            else:
+                self._write_netcdf(tmp)
+
+    def netcdf_bytes(self) -> int:
+        """About the size of the NetCDF file :meth:`to_netcdf` writes, bytes."""
+        arrays = 3 if self.force is not None else 2
+        return int(len(self.time) * (len(self.dofs) * arrays + len(LOAD_NAMES) + 1) * 8 + 64 * 1024)
+
+    def _write_netcdf(self, target) -> None:
+        import h5netcdf
+        import h5py
+
+        rows = max(1, min(len(self.time), 4096))
+        n = len(self.dofs)
+        with h5netcdf.File(target, "w") as f:
+            f.dimensions = {"time": len(self.time), "dof": n, "load": len(LOAD_NAMES)}
+            for name, values, units in (("time", self.time, "s"),):
+                var = f.create_variable(name, (name,), data=values)
+                var.attrs["units"] = units
+            f.create_variable("dof", ("dof",), dtype=h5py.string_dtype(), data=np.array(self.dofs, dtype=object))
+            f.create_variable("load", ("load",), dtype=h5py.string_dtype(),
+                              data=np.array(LOAD_NAMES, dtype=object))
+            arrays = [("displacement", self.displacement, "m or rad"), ("velocity", self.velocity, "m/s or rad/s")]
+            if self.force is not None:
+                arrays.append(("force", self.force, "N or N*m"))
+            for name, values, units in arrays:
+                var = f.create_variable(name, ("time", "dof"), data=values, chunks=(rows, n))
+                var.attrs["units"] = units
+            var = f.create_variable("loads", ("time", "load"), data=self.loads, chunks=(rows, len(LOAD_NAMES)))
+            var.attrs["units"] = "N or N*m"
+            var.attrs["long_name"] = "cutting loads F_L T_L M_X M_Y F_X F_Y"
+            var = f.create_variable("static", ("dof",), data=self.static)
+            var.attrs["units"] = "m or rad"
+            for key, value in self.attrs.items():
+                f.attrs[key] = value
+
+
+def _stats(x: np.ndarray, labels: list[str]) -> pd.DataFrame:
+    mean = x.mean(axis=0)
+    return pd.DataFrame({"mean": mean, "rms": np.sqrt(((x - mean) ** 2).mean(axis=0)),
+                         "p2p": x.max(axis=0) - x.min(axis=0), "max_abs": np.abs(x).max(axis=0)},
+                        index=pd.Index(labels, name="dof"))
+
+
+def _radial_columns(dofs: Sequence[str]) -> dict[str, list[int]]:
+    """Matrix columns of each body's radial DOFs, for the bodies that have them."""
+    out = {}
+    for body in bodies_of(dofs):
+        radial = radial_dofs(body, dofs)
+        if radial:
+            out[body] = [dofs.index(label) for label in radial]
+    return out
