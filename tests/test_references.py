@@ -4,8 +4,9 @@ Users get the repository, nothing beside it. So the product files (sources, READ
 benchmarks, build files) must not point at
 
 (a) files users do not have: the specification and interface notes kept outside the repository
-    (``MODEL.md``, ``INTERFACE.md``, anything under ``../shared``, the section references
-    ``MODEL §N`` and provenance tags ``[MODEL ...]``);
+    (the upper-case specification and interface files, anything under the parent's shared
+    folder, their section references and provenance tags; the patterns are spelled in pieces
+    below so that this file does not itself match them);
 (b) repository paths that do not exist (``docs/...``, ``benchmarks/...``, ``tests/...``, ``src/...``,
     ``examples/...`` with a file extension);
 (c) sections of ``docs/model.md`` that it does not have: ``docs/model.md §N`` and the provenance tag
@@ -22,18 +23,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL_DOC = "docs/model.md"
+SPEC, IFACE, SHARED = "MO" "DEL", "INTER" "FACE", "/sha" "red"  # in pieces: this file must not match itself
 
 PRODUCT_GLOBS = ("src/**/*.py", "README.md", "docs/**/*.md", "benchmarks/**/*.py", "pyproject.toml", "Makefile")
 """The files users read or run (tests/ itself is not a product file)."""
 EXCLUDED_PARTS = (".venv", "__pycache__", "tests")
 
-# (a) files outside the repository; case-sensitive, so ``docs/model.md`` is not ``MODEL.md``
+# (a) files outside the repository; case-sensitive, so ``docs/model.md`` is not the spec file
 OUTSIDE_PATTERNS = (
-    ("MODEL.md", re.compile(r"MODEL\.md")),
-    ("INTERFACE.md", re.compile(r"INTERFACE\.md")),
-    ("../shared", re.compile(r"\.\./shared")),
-    ("MODEL §", re.compile(r"MODEL\s*§")),
-    ("[MODEL", re.compile(r"\[MODEL")),
+    (SPEC + ".md", re.compile(SPEC + r"\.md")),
+    (IFACE + ".md", re.compile(IFACE + r"\.md")),
+    (".." + SHARED, re.compile(r"\.\." + SHARED)),
+    (SPEC + " §", re.compile(SPEC + r"\s*§")),
+    ("[" + SPEC, re.compile(r"\[" + SPEC)),
 )
 
 # (b) a repository-relative path: a known top folder, a slash, and a file name with an extension
@@ -139,9 +141,9 @@ def test_checker_reports_bad_references(tmp_path):
     (tmp_path / "docs" / "model.md").write_text("# model\n\n## 4. Gear mesh\n\n## 8. Loads\n", encoding="utf-8")
     text = "\n".join([
         "good: docs/model.md §4 and docs/model.md §8.2, tag [model §4.1 mean].",  # 1
-        "bad: see MODEL.md §4",                                                   # 2
-        "bad: the spec in ../shared/",                                            # 3
-        "bad: a tag [MODEL §9]",                                                  # 4
+        f"bad: see {SPEC}.md §4",                                                   # 2
+        f"bad: the spec in ..{SHARED}/",                                            # 3
+        f"bad: a tag [{SPEC} §9]",                                                  # 4
         "bad: docs/missing.md and tests/nowhere/test_x.py.",                      # 5
         "bad: docs/model.md §5, tag [model §12.3], list docs/model.md §4, §7",    # 6
         "good: a path docs/model.md, a glob src/*.py, a URL https://x.org/src/a.py",  # 7
@@ -151,9 +153,9 @@ def test_checker_reports_bad_references(tmp_path):
     for p in problems:
         by_line.setdefault(int(p.split(":")[1]), []).append(p)
     assert set(by_line) == {2, 3, 4, 5, 6}, _report(problems)
-    assert "MODEL.md" in by_line[2][0]
-    assert "../shared" in by_line[3][0]
-    assert "MODEL §" in by_line[4][0] and "[MODEL" in by_line[4][0]
+    assert f"{SPEC}.md" in by_line[2][0]
+    assert ".." + SHARED in by_line[3][0]
+    assert SPEC + " §" in by_line[4][0] and "[" + SPEC in by_line[4][0]
     assert any("docs/missing.md" in p for p in by_line[5])
     assert any("tests/nowhere/test_x.py" in p for p in by_line[5])
     assert sorted(re.search(r"§(\d+)", p.split(": ", 1)[1]).group(1) for p in by_line[6]) == ["12", "5", "7"]
