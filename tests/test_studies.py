@@ -135,12 +135,16 @@ def test_optimize_mass_fraction_with_the_time_response(machine):
     res = optimize(machine, "mass-fraction", (0.4, 0.6), "p2p:center.z", run=RunSettings(duration=0.6, transient=0.2),
                    execution=Execution(jobs=1), xatol=0.01, repeats=1, refits=0)
     assert len(res.repeats) == 1 and np.isfinite(res.value_std)
-    # no worse than either bound, each evaluated here on its own with the fit's seed
-    for x in (0.4, 0.6):
+    def metric_at(x):  # evaluated here on its own, with the fit's seed
         m = case_machine(machine, make_case([("mass-fraction", x)], machine).overrides)
-        edge = evaluate_case(m, ["p2p:center.z"], transient=0.2, seed=res.seed, duration=0.6)["p2p:center.z"]
-        assert res.value <= edge * (1 + 1e-12)
+        return evaluate_case(m, ["p2p:center.z"], transient=0.2, seed=res.seed, duration=0.6)["p2p:center.z"]
+
+    # the reported value is the metric at the reported optimum (one seed: a deterministic objective),
+    # the least the search saw, and no worse than the worse bound (bounded Brent stops within xatol
+    # of a bound, so it need not beat the better one on a nearly flat metric)
+    assert metric_at(res.x) == pytest.approx(res.value, rel=1e-12)
     assert min(res.history["value"]) == res.value
+    assert res.value <= max(metric_at(0.4), metric_at(0.6))
 
 
 def test_optimize_cli(tmp_path):

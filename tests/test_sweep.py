@@ -236,24 +236,28 @@ def own_frequencies(machine) -> np.ndarray:
 
 
 def test_time_metrics_match_the_response(machine):
-    """Each metric against its definition applied with numpy to the raw displacement arrays."""
+    """Each metric against its definition applied with numpy to the raw displacement arrays: a
+    DOF's statistics and the radial RMS are full-rate (every step, docs/formats.md), so their
+    reference is a run that keeps every step; the per-body radial summary and A-B differences come
+    from the output samples, so theirs is the run with the machine's decimation."""
     m = sm.parse_metrics(["rms:center.z", "p2p:split*.z", "radial-rms:center", "summary:ring.radial:rms",
                           "rms:motor1.rz-pinion1.rz", "freq:2"])
     values = se.evaluate_case(machine, m, transient=0.2, seed=5, duration=0.6)
-    r = api.simulate(machine, duration=0.6, seed=5)
-    keep = r.time >= r.time[0] + 0.2 - 1e-12
 
-    def col(label):
-        return r.displacement[keep, r.dofs.index(label)]
+    def columns(r):
+        keep = r.time >= r.time[0] + 0.2 - 1e-12
+        return lambda label: r.displacement[keep, r.dofs.index(label)]
 
-    assert values["rms:center.z"] == pytest.approx(np.std(col("center.z")), rel=1e-12)
-    assert values["p2p:split*.z"] == pytest.approx(max(np.ptp(col(f"split{i}.z")) for i in range(1, 5)), rel=1e-12)
+    full = columns(api.simulate(machine, duration=0.6, seed=5, output_every=1))
+    out = columns(api.simulate(machine, duration=0.6, seed=5))
+    assert values["rms:center.z"] == pytest.approx(np.std(full("center.z")), rel=1e-12)
+    assert values["p2p:split*.z"] == pytest.approx(max(np.ptp(full(f"split{i}.z")) for i in range(1, 5)), rel=1e-12)
     # radial vibration: RMS of |(x - mean x, y - mean y)| = sqrt(var x + var y)
-    assert values["radial-rms:center"] == pytest.approx(np.sqrt(np.var(col("center.x")) + np.var(col("center.y"))),
+    assert values["radial-rms:center"] == pytest.approx(np.sqrt(np.var(full("center.x")) + np.var(full("center.y"))),
                                                         rel=1e-12)
-    assert values["summary:ring.radial:rms"] == pytest.approx(np.std(np.hypot(col("ring.x"), col("ring.y"))),
+    assert values["summary:ring.radial:rms"] == pytest.approx(np.std(np.hypot(out("ring.x"), out("ring.y"))),
                                                               rel=1e-9)
-    assert values["rms:motor1.rz-pinion1.rz"] == pytest.approx(np.std(col("motor1.rz") - col("pinion1.rz")),
+    assert values["rms:motor1.rz-pinion1.rz"] == pytest.approx(np.std(out("motor1.rz") - out("pinion1.rz")),
                                                                rel=1e-9)
     assert values["freq:2"] == pytest.approx(own_frequencies(machine)[1], rel=1e-9)
 
