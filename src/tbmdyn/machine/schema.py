@@ -127,6 +127,15 @@ class Ring(Section):
         3.6e11, "[T1 K_eqbs]", "main bearing axial stiffness in total (four springs at r_br)", gt=0)
     bearing_rollers: BearingRollers | None = param(
         None, "[model §5]", "roller geometry; when present the bearing stiffness is computed (Eqs. 11-16)")
+    bearing_model: Literal["linear", "roller"] = param(
+        "linear", "[model §5]", "main bearing in the nonlinear time response: its linearization, or the roller "
+        "law of Eqs. 11-16 (needs [ring.bearing_rollers]; its defaults if absent)")
+
+    @model_validator(mode="after")
+    def _roller_geometry(self) -> Ring:
+        if self.bearing_model == "roller" and self.bearing_rollers is None:
+            self.bearing_rollers = BearingRollers()
+        return self
 
 
 class Shell(Section):

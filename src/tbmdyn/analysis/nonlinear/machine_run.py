@@ -11,6 +11,7 @@ import numpy as np
 
 from tbmdyn.analysis.forcing import generalized_load
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse
+from tbmdyn.analysis.nonlinear.bearing import RollerBearing, coordinate_dof, machine_bearing
 from tbmdyn.analysis.nonlinear.result import NewtonFailure, NonlinearResult
 from tbmdyn.analysis.nonlinear.solver import integrate_nonlinear
 from tbmdyn.analysis.response import (
@@ -32,7 +33,8 @@ class TimeDomainSystem:
 
     ``C``, ``K`` include the speed loops (``control``); ``f_static`` = mean load + motor torques;
     ``mesh`` the stiffness wave with the static mesh deflections as preload (None with a constant
-    mesh model: then the wave is flat at the mean).
+    mesh model: then the wave is flat at the mean); ``bearing`` the roller main bearing about
+    ``x_s`` with ``ring.bearing_model = "roller"`` (docs/model.md §5), else None.
     """
 
     tbm: TBMModel
@@ -43,6 +45,7 @@ class TimeDomainSystem:
     f_static: np.ndarray
     x_s: np.ndarray
     mesh: MeshVariation
+    bearing: RollerBearing | None = None
 
     @classmethod
     def build(cls, tbm: TBMModel, mean_force: np.ndarray) -> TimeDomainSystem:
@@ -65,7 +68,8 @@ class TimeDomainSystem:
             ratio_low_high=machine.drive.mesh_stiffness_ratio if varying else 1.0,
             phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s,
             te_amplitude=machine.drive.transmission_error if varying else 0.0)
-        return cls(tbm, control, tbm.matrices.M, C, K, f_static, x_s, mesh)
+        bearing = machine_bearing(tbm, x_s) if machine.ring.bearing_model == "roller" else None
+        return cls(tbm, control, tbm.matrices.M, C, K, f_static, x_s, mesh, bearing)
 
     def motor_torque(self, y: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Each motor's torque ``T_m0 - c_e w - k_e theta`` (N*m), rows of ``y``/``v`` (about x_s)."""
@@ -96,10 +100,17 @@ def run_nonlinear(system: TimeDomainSystem, force: Callable[[int, int], np.ndarr
     try:
         return integrate_nonlinear(system.M, system.C, system.K, force, dt, n_steps, mesh=system.mesh,
                                    backlash=bl, beta=tbm.machine.solver.beta, gamma=tbm.machine.solver.gamma,
-                                   x0=x0, v0=v0, t0=t0, output_every=output_every)
+                                   x0=x0, v0=v0, t0=t0, output_every=output_every, bearing=system.bearing)
     except NewtonFailure as exc:
-        raise InputError(f"Newton did not converge at {mesh_dof(tbm, exc.mesh)} (mesh {exc.mesh + 1}) at "
+        m = system.mesh.n_meshes
+        where = (f"{mesh_dof(tbm, exc.mesh)} (mesh {exc.mesh + 1})" if exc.mesh < m
+                 else f"{coordinate_dof(exc.mesh - m)} (main bearing)")
+        raise InputError(f"Newton did not converge at {where} at "
                          f"t = {exc.time:.6g} s: reduce dt or the event's severity", key="solver.dt") from None
+    except ValueError as exc:
+        if system.bearing is None or not str(exc).startswith("bearing:"):
+            raise
+        raise InputError(str(exc).removeprefix("bearing: "), key="ring.bearing_model") from None
     except NonFiniteResponse as exc:
         raise InputError(f"the response became non-finite at t = {exc.time:.6g} s (unstable parameters or step)",
                          key="solver") from None

@@ -55,6 +55,9 @@ class NonlinearResult:
     a_final: np.ndarray
     t_final: float
     steps: int
+    bearing_coordinates: np.ndarray | None = None
+    """With the roller bearing: its five coordinates ``z_b`` (n_out, 5) at the kept steps (m,
+    :mod:`tbmdyn.analysis.nonlinear.bearing`); None with the linear bearing."""
 
     def events(self) -> pd.DataFrame:
         """The located flank changes: ``time_s``, ``mesh`` (1-based), ``state`` entered and

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from tbmdyn.analysis.forcing import generalized_load
+from tbmdyn.analysis.nonlinear.bearing import RollerBearing
 from tbmdyn.analysis.nonlinear.coupling import SlipCouplings
 from tbmdyn.analysis.nonlinear.events import (
     GRIPPER_SLIP_STAGES,
@@ -66,6 +67,8 @@ class EventResult:
     steps, elastic while stuck, the friction torque while slipping."""
     coupling_slips: int = 0
     """How many times a coupling began to slip."""
+    bearing: RollerBearing | None = None
+    """The roller main bearing of the run (``ring.bearing_model = "roller"``), else None."""
 
     @property
     def label(self) -> str:
@@ -79,7 +82,11 @@ class EventResult:
         return mats.k[i] * ((self.result.displacement + self.x_s) @ mats.G[i])
 
     def bearing_loads(self) -> tuple[np.ndarray, np.ndarray]:
-        """Main bearing radial force magnitude and axial force (N) at the kept steps."""
+        """Main bearing radial force magnitude and axial force (N) at the kept steps (with the
+        roller bearing from its law, :meth:`RollerBearing.loads`)."""
+        if self.bearing is not None:
+            f = self.bearing.loads(self.result.displacement, self.x_s)
+            return np.hypot(f[:, 0], f[:, 1]), self.bearing.axial_sign * f[:, 2]
         mats = self.tbm.matrices
         radial = np.hypot(self.link_force("ring-shell.x"), self.link_force("ring-shell.y"))
         axial = sum(self.link_force(n) for n in mats.link_names
@@ -153,7 +160,7 @@ class EventResult:
                  "start": "static", "mesh_model": machine.drive.mesh_model,
                  "speed_rpm": machine.operation.speed_rpm, "motor_mean_torque_nm": self.mean_torque,
                  "output_filter": "none", "summary": "the kept samples",
-                 "events": self.label, "backlash_m": self.backlash,
+                 "events": self.label, "backlash_m": self.backlash, "bearing_model": machine.ring.bearing_model,
                  "event_summary": json.dumps(self.summary())}
         return ResponseResult(time=res.time, dofs=tuple(self.tbm.dofs), displacement=res.displacement + self.x_s,
                               velocity=res.velocity, loads=resultants, static=self.x_s, force=None, attrs=attrs)
@@ -295,7 +302,7 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
             return rows
 
         sysq = TimeDomainSystem(tbm, system.control, system.M, system.C + dC, system.K + dK, system.f_static,
-                                system.x_s, system.mesh)
+                                system.x_s, system.mesh, system.bearing)
 
         def run(steps: int, sysq: TimeDomainSystem = sysq, force=force, x0=x0, v0=v0,
                 cursor: int = cursor) -> NonlinearResult:
@@ -337,7 +344,7 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
     static_force = system.mesh.k_mean * system.mesh.preload
     return EventResult(tbm, events[0] if events else None, b, result, system.x_s, static_force, motor,
                        system.control.mean_torque, events, dt, output_every, shaft,
-                       0 if couplings is None else couplings.slips)
+                       0 if couplings is None else couplings.slips, system.bearing)
 
 
 def _join(parts: list[NonlinearResult], output_every: int) -> NonlinearResult:
@@ -357,7 +364,8 @@ def _join(parts: list[NonlinearResult], output_every: int) -> NonlinearResult:
         event_mesh=np.concatenate([p.event_mesh for p in parts]),
         event_state=np.concatenate([p.event_state for p in parts]),
         events_total=sum(p.events_total for p in parts), x_final=last.x_final, v_final=last.v_final,
-        a_final=last.a_final, t_final=last.t_final, steps=sum(p.steps for p in parts))
+        a_final=last.a_final, t_final=last.t_final, steps=sum(p.steps for p in parts),
+        bearing_coordinates=None if last.bearing_coordinates is None else cat("bearing_coordinates")[keep])
 
 
 def jam_breakaway(tbm: TBMModel, event: Event) -> float:

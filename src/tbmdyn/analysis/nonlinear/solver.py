@@ -9,6 +9,8 @@ from scipy.linalg import eigh
 
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse
 from tbmdyn.analysis.newmark.packing import check_float, check_int, csr_arrays, dense_matrix
+from tbmdyn.analysis.nonlinear.bearing import RollerBearing
+from tbmdyn.analysis.nonlinear.bearing_kernel import advance_bearing
 from tbmdyn.analysis.nonlinear.kernel import advance_chunk, coefficients, flank_force
 from tbmdyn.analysis.nonlinear.modal_kernel import advance_modal
 from tbmdyn.analysis.nonlinear.result import NewtonFailure, NonlinearResult
@@ -61,7 +63,7 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                         gamma: float = 0.5, x0: np.ndarray | None = None, v0: np.ndarray | None = None,
                         t0: float = 0.0, output_every: int = 1, chunk_steps: int = 16384,
                         max_events: int = 100_000, newton_iterations: int = 30,
-                        modal: bool | None = None) -> NonlinearResult:
+                        modal: bool | None = None, bearing: RollerBearing | None = None) -> NonlinearResult:
     """Integrate ``M y'' + C y' + K_base y + G^T phi(G y, t) = f(t)`` with gear backlash.
 
     The mesh law (docs/model.md §4, "Backlash"): mesh ``j`` with total deflection
@@ -94,13 +96,19 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         modal: integrate in the modal coordinates of a classically damped system
             (:mod:`tbmdyn.analysis.nonlinear.modal_kernel`: ``O(n m)`` per step, no factorization
             for a sub-step); None: when ``C`` is classical, False: in physical coordinates.
+        bearing: the roller main bearing on five coordinates
+            (:class:`~tbmdyn.analysis.nonlinear.bearing.RollerBearing`): its law replaces the
+            linear bearing that ``K_base`` carries (docs/model.md §5); Newton then runs on the
+            ``m + 5`` coordinates (:mod:`tbmdyn.analysis.nonlinear.bearing_kernel`, modal
+            coordinates only: ``C`` must be classical). None: the linear bearing.
 
     Returns:
         :class:`NonlinearResult`.
 
     Raises:
         ValueError: bad input (negative backlash, shapes, beta/gamma).
-        NewtonFailure: Newton did not converge (``mesh``, ``time``).
+        NewtonFailure: Newton did not converge (``mesh``, ``time``; ``mesh >= m``: bearing
+            coordinate ``mesh - m``).
         NonFiniteResponse: the state became non-finite.
 
     Examples
@@ -164,6 +172,11 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     mesh_t = (float(mesh.frequency_hz), np.ascontiguousarray(mesh.phase), np.ascontiguousarray(mesh.duty),
               np.ascontiguousarray(mesh.k_high), np.ascontiguousarray(mesh.k_low), float(mesh.te_amplitude))
     scale = _deflection_scale(mesh, bl)
+    if bearing is not None:
+        if bearing.rows.shape != (5, n):
+            raise ValueError(f"bearing: expected rows of shape (5, {n}), got {bearing.rows.shape}")
+        brg = bearing.kernel_terms()
+        scale = max(scale, float(np.abs(bearing.preload).max()))
 
     if callable(force):
         force_fn = force
@@ -184,12 +197,18 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     phi = np.array([flank_force(p[j] + z[j] - e0[j], k0[j], bl[j])[0] for j in range(m)]) - kmean * (p + z)
     F = np.ascontiguousarray(force_fn(0, min(chunk_steps, n_steps + 1)), dtype=np.float64)
     rhs = F[0] - Cd @ v - Kd @ y - G.T @ phi
+    if bearing is not None:
+        phi_b = bearing.correction(y)[0]
+        rhs = rhs - bearing.rows.T @ phi_b
+        phi = np.concatenate([phi, phi_b])
+        out_b = np.empty((n_steps // output_every + 1, 5))
+        out_b[0] = bearing.rows @ y
     a = rhs / m_diag if m_is_diag else np.linalg.solve(Md, rhs)
     n_out = n_steps // output_every + 1
     out_y, out_v = np.empty((n_out, n)), np.empty((n_out, n))
     out_f, out_s = np.empty((n_out, m)), np.empty((n_out, m), np.int8)
     out_y[0], out_v[0] = y, v
-    out_f[0] = phi + kmean * (p + z)
+    out_f[0] = phi[:m] + kmean * (p + z)
     out_s[0] = np.where(p + z - e0 > 0, 1, np.where(p + z - e0 >= -bl, 0, -1))
     peak = np.stack([out_f[0].copy(), out_f[0].copy()])
     ev_t, ev_j, ev_s = np.empty(max_events), np.empty(max_events, np.int64), np.empty(max_events, np.int8)
@@ -199,11 +218,14 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     modes = classical_modes(Md, Cd, Kd) if modal is None or modal else None
     if modal and modes is None:
         raise ValueError("modal: the damping is not classical (the modes of K, M do not diagonalize C)")
+    if bearing is not None and (modes is None or modal is False):
+        raise ValueError("bearing: the roller bearing integrates in modal coordinates; the damping must be "
+                         "classical (the modes of K, M diagonalize C)")
     if modes is not None:
         Phi, lam_k, lam_c = modes
         proj = np.ascontiguousarray(Md @ Phi)  # eta = Phi^T M y; a force row projects as f @ Phi
         phi_t = np.ascontiguousarray(Phi.T)
-        psi = np.ascontiguousarray(G @ Phi)
+        psi = np.ascontiguousarray((G if bearing is None else np.vstack([G, bearing.rows])) @ Phi)
         psi_t = np.ascontiguousarray(psi.T)
         d_full = lam_k + c[0] + c[1] * lam_c
         # the full step's D^-1 and D^-1 times the coefficients of eta, eta', eta'' in its right side
@@ -216,7 +238,13 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     i_start, f_last = 0, F[0].copy()
     while True:
         k_first = 1 if i_start == 0 else 0
-        if modes is None:
+        if bearing is not None:
+            advance_bearing(F, f_last, k_first, F.shape[0], i_start, t0, dt, beta, gamma, lam_k, lam_c, psi, psi_t,
+                            np.abs(psi_t), phi_t, S, S_inv, dfull, mesh_t, p, kmean, bl, brg, NEWTON_TOL * scale,
+                            NEWTON_TOL, newton_iterations, EVENT_TOL * scale, MIN_SUBSTEP, MAX_SUBSTEPS, locate,
+                            y, v, a, phi, output_every, out_y, out_v, out_f, out_s, out_b, peak, ev_t, ev_j, ev_s,
+                            ev_n, status)
+        elif modes is None:
             advance_chunk(F, f_last, k_first, F.shape[0], i_start, t0, dt, beta, gamma, sysm, kinv_t, U, S, S_inv,
                           G, g_idx, g_val, minv_g, mesh_t, p, kmean, bl, NEWTON_TOL * scale, NEWTON_TOL,
                           newton_iterations, EVENT_TOL * scale, MIN_SUBSTEP, MAX_SUBSTEPS, locate, y, v, a, phi,
@@ -233,7 +261,8 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                 raise NonFiniteResponse(f"the response became non-finite at t = {t_bad:.9g} s (step {step})",
                                         dof_index=0, time=t_bad, step=step)
             j = -int(status[1]) - 1
-            raise NewtonFailure(f"Newton did not converge at mesh {j + 1} in the step ending at t = {t_bad:.9g} s "
+            where = f"mesh {j + 1}" if j < m else f"bearing coordinate {j - m + 1}"
+            raise NewtonFailure(f"Newton did not converge at {where} in the step ending at t = {t_bad:.9g} s "
                                 f"(tolerance {NEWTON_TOL * scale:.3g} m, {newton_iterations} iterations)",
                                 mesh=j, time=t_bad, step=step)
         i_stop = i_start + F.shape[0]
@@ -251,4 +280,5 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         time=t0 + np.arange(n_out) * output_every * dt, displacement=out_y, velocity=out_v, mesh_force=out_f,
         contact=out_s, peak_force=peak, event_time=ev_t[:kept].copy(), event_mesh=ev_j[:kept].copy(),
         event_state=ev_s[:kept].copy(), events_total=int(ev_n[0]), x_final=y.copy(), v_final=v.copy(),
-        a_final=a.copy(), t_final=t0 + n_steps * dt, steps=n_steps)
+        a_final=a.copy(), t_final=t0 + n_steps * dt, steps=n_steps,
+        bearing_coordinates=None if bearing is None else out_b)
