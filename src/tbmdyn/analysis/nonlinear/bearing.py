@@ -128,7 +128,6 @@ def machine_bearing(tbm: TBMModel, x_s: np.ndarray) -> RollerBearing:
                          key="ring.bearing_model")
     mats = tbm.matrices
     names = mats.link_names
-    n = len(tbm.dofs)
     radius = machine.ring.bolt_radius
     axial = [i for i, nm in enumerate(names) if nm.startswith("ring-shell.axial")]
     if len(axial) != 4 or "ring-shell.x" not in names:
