@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
 from tbmdyn.analysis.newmark import MeshVariation
-from tbmdyn.analysis.nonlinear import NewtonFailure, integrate_nonlinear
+from tbmdyn.analysis.nonlinear import NEWTON_TOL, NewtonFailure, integrate_nonlinear
 from tbmdyn.analysis.nonlinear.bearing import RollerBearing
 from tbmdyn.model.bearing import roller_bearing_force, roller_constant_si
 
@@ -193,3 +193,80 @@ def test_zero_amplitude_is_the_linear_run_and_newton_failure(body):
     with pytest.raises(NewtonFailure, match="bearing coordinate 3 in the step ending at t = 1e-05 s") as exc:
         integrate_nonlinear(M, np.zeros((5, 5)), b.klin, f, 1e-5, 10, mesh=mesh, bearing=b, newton_iterations=0)
     assert exc.value.mesh == 2 and exc.value.time == pytest.approx(1e-5)  # the axial coordinate (no meshes)
+
+
+@pytest.fixture(scope="module")
+def impact_runs():
+    """The closing-note impact (500 kN for 10 ms on split 1) on the machine with the roller
+    geometry's linearized bearing and with its roller law, over a short run."""
+    import tbmdyn
+    from tbmdyn.analysis.nonlinear.events import parse_event
+    from tbmdyn.analysis.nonlinear.scenario import simulate_event
+
+    event = parse_event("impact:time=0.01,duration=10 ms,magnitude=500 kN,body=split1")
+    runs = {}
+    for model in ("linear", "roller"):
+        machine = tbmdyn.load_machine(overrides=["ring.bearing_rollers.exponent=1.1111111111111112",
+                                                 f"ring.bearing_model={model}"])
+        runs[model] = simulate_event(tbmdyn.build(machine), event, duration=0.03)
+    return runs
+
+
+def test_machine_impact_bearing_loads_from_the_law(impact_runs):
+    """The roller run's bearing loads are the reference law at the run's own coordinates
+    (``rows @ y``), added to the linear static force; they start at the linear static loads."""
+    lin, rol = impact_runs["linear"], impact_runs["roller"]
+    b = rol.bearing
+    assert lin.bearing is None and b is not None
+    y = rol.result.displacement
+    zb = y @ b.rows.T
+    # the kernel's z_b (Newton's) against rows @ (Phi eta): they differ by Newton's residual,
+    # NEWTON_TOL of the deflection scale (here the 1 mm backlash) or of the modal terms summed
+    from tbmdyn.analysis.forcing import generalized_load
+    from tbmdyn.analysis.nonlinear.machine_run import TimeDomainSystem
+    from tbmdyn.analysis.nonlinear.solver import classical_modes
+    from tbmdyn.excitation.loads import make_loads
+
+    system = TimeDomainSystem.build(rol.tbm, generalized_load(rol.tbm, make_loads(rol.tbm.machine).mean_loads())[0])
+    phi = classical_modes(system.M, system.C, system.K)[0]
+    psi = np.vstack([rol.tbm.mesh_vectors, b.rows]) @ phi
+    terms = (np.abs(y @ system.M @ phi) @ np.abs(psi).T).max()  # the modal terms the kernel sums
+    assert np.abs(rol.result.bearing_coordinates - zb).max() <= 2 * NEWTON_TOL * max(rol.backlash, terms)
+    kn = b.k_n
+    scale = np.array([1.0, 1.0, 1.0, 1.0 / b.radius, 1.0 / b.radius])
+
+    def ref(delta):
+        return roller_bearing_force(delta * scale, k_n=kn, radial_rollers=len(b.radial_azimuths),
+                                    axial_rollers=len(b.axial_azimuths), radius=b.radius) * scale
+
+    static = b.klin @ (b.rows @ rol.x_s)
+    radial, axial = rol.bearing_loads()
+    for r in (0, len(y) // 3, len(y) // 2, len(y) - 1):
+        f = static + ref(b.preload + zb[r]) - ref(b.preload)
+        assert radial[r] == pytest.approx(math.hypot(f[0], f[1]), rel=1e-10)
+        assert axial[r] == pytest.approx(b.axial_sign * f[2], rel=1e-10)
+    # the preload carries the model's static bearing force and the weight (downwards)
+    target = static + np.array([0.0, -rol.tbm.derived.bearing_radial_load, 0.0, 0.0, 0.0])
+    assert np.allclose(ref(b.preload), target, rtol=0, atol=1e-9 * np.abs(target).max())
+    s_lin, s_rol = lin.summary(), rol.summary()
+    assert s_rol["static_bearing_axial_n"] == pytest.approx(s_lin["static_bearing_axial_n"], rel=1e-12)
+    # a 500 kN blow on a ~10 MN preload stays near the linearization: peaks within 1 %, and above static
+    for key in ("peak_bearing_axial_n", "peak_bearing_radial_n"):
+        assert s_rol[key] == pytest.approx(s_lin[key], rel=0.01)
+    assert s_rol["peak_bearing_axial_n"] > s_rol["static_bearing_axial_n"] + 1e5
+
+
+def test_bearing_model_option_and_refusals():
+    import tbmdyn
+    from tbmdyn.analysis.nonlinear.scenario import simulate_event
+    from tbmdyn.errors import InputError
+
+    assert tbmdyn.load_machine().ring.bearing_model == "linear"
+    m = tbmdyn.load_machine(overrides=["ring.bearing_model=roller"])
+    assert m.ring.bearing_rollers is not None  # the roller table's defaults
+    with pytest.raises(InputError, match="bearing_model"):
+        tbmdyn.load_machine(overrides=["ring.bearing_model=hertz"])
+    link = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller", "damping.model=link"]))
+    with pytest.raises(InputError, match="modal coordinates") as exc:
+        simulate_event(link, None, duration=0.001)
+    assert exc.value.key == "ring.bearing_model" and "\n" not in str(exc.value)
