@@ -7,6 +7,11 @@
    every pinion, which opens each mesh and hits both flanks every period; every flank change is
    located inside its step by sub-steps with their own K_hat (target >= 1e5 steps/s).
 
+3. The roller main bearing (``ring.bearing_model = "roller"``, docs/model.md §5): steady boring
+   with the backlash active and the roller law on the bearing's five coordinates, Newton on
+   8 + 5 coordinates (:mod:`tbmdyn.analysis.nonlinear.bearing_kernel`), against the linear kernel
+   and the backlash-only path on the same system (the roller geometry's linearized bearing).
+
 The default machine is classically damped, so both run in its modal coordinates
 (:mod:`tbmdyn.analysis.nonlinear.modal_kernel`: O(n m) per step, a sub-step without a
 factorization). The targets are for an idle core; the ratio to the linear kernel measured in the
@@ -46,6 +51,17 @@ def _setup():
     return system, F, rattle, tbm.machine.drive.backlash
 
 
+def _setup_roller():
+    import tbmdyn
+    from tbmdyn.analysis.forcing import generalized_load
+    from tbmdyn.analysis.nonlinear.machine_run import TimeDomainSystem, cutting_force
+    from tbmdyn.excitation.loads import make_loads
+
+    tbm = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller"]))
+    system = TimeDomainSystem.build(tbm, generalized_load(tbm, make_loads(tbm.machine).mean_loads())[0])
+    return system, cutting_force(tbm, DT, system.f_static)(0, STEPS + 1)
+
+
 def _best(fn, repeats=3):
     best, out = np.inf, None
     for _ in range(repeats):
@@ -69,6 +85,16 @@ def run() -> list[dict]:
     t_lin, _ = _best(lambda: integrate(s.M, s.C, s.K, F, DT, STEPS, mesh=s.mesh, output_every=10))
     t_steady, steady = _best(nonlinear(F))
     t_loss, loss = _best(nonlinear(rattle))
+    r, Fr = _setup_roller()
+
+    def roller(bearing):
+        return lambda: integrate_nonlinear(r.M, r.C, r.K, Fr, DT, STEPS, mesh=r.mesh, backlash=b, output_every=10,
+                                           bearing=bearing)
+
+    roller(r.bearing)()  # compile (cached after the first run)
+    t_rlin, _ = _best(lambda: integrate(r.M, r.C, r.K, Fr, DT, STEPS, mesh=r.mesh, output_every=10))
+    t_rbl, _ = _best(roller(None))
+    t_roller, _ = _best(roller(r.bearing))
     return [
         {"metric": "linear kernel, same system", "value": STEPS / t_lin, "unit": "steps/s"},
         {"metric": "steady boring, backlash active", "value": STEPS / t_steady, "unit": "steps/s",
@@ -78,6 +104,9 @@ def run() -> list[dict]:
          "note": f"target >= {TARGET_CONTACT_LOSS:.0e}; {loss.events_total} located flank changes in "
                  f"{STEPS} steps ({loss.events_total / (STEPS * DT):.0f} per s); "
                  f"{t_lin / t_loss:.2f} x the linear kernel"},
+        {"metric": "roller bearing, steady boring", "value": STEPS / t_roller, "unit": "steps/s",
+         "note": f"{t_rlin / t_roller:.3f} x the linear kernel ({STEPS / t_rlin:.3g} steps/s), "
+                 f"{t_rbl / t_roller:.3f} x the backlash-only path ({STEPS / t_rbl:.3g} steps/s), same system"},
     ]
 
 

@@ -60,7 +60,7 @@ def roller_force(delta, law, out, jac):
     for i in range(rc.shape[0]):
         d = delta[0] * rc[i] + delta[1] * rs[i]
         if d > 0.0:
-            q = k_n * math.pow(d, expo)
+            q = k_n * math.exp(expo * math.log(d))  # faster than pow here, ~1e-15 relative
             energy += q * d
             out[0] += q * rc[i]
             out[1] += q * rs[i]
@@ -75,7 +75,7 @@ def roller_force(delta, law, out, jac):
         g4 = -sa * ac[i]
         d = delta[2] * g2 + delta[3] * g3 + delta[4] * g4
         if d > 0.0:
-            q = k_n * math.pow(d, expo)
+            q = k_n * math.exp(expo * math.log(d))  # faster than pow here, ~1e-15 relative
             energy += q * d
             out[2] += q * g2
             out[3] += q * g3
