@@ -175,8 +175,8 @@ def test_static_deflection_under_a_tilting_load_with_lift_off(body):
     C = 2 * 0.7 * math.sqrt(b.klin[0, 0] / MASS) * M  # the slowest mode (radial x) near critical damping
     res = integrate_nonlinear(M, C, b.klin, f, dt, steps, mesh=mesh, bearing=b)
     f0 = law(b.preload)
-    sol = root(lambda d: (law(d) - f0 - extra) / THRUST, b.preload, method="hybr", tol=1e-14)
-    assert sol.success
+    sol = root(lambda d: (law(d) - f0 - extra) / THRUST, b.preload, method="hybr", tol=1e-13)
+    assert np.abs(law(sol.x) - f0 - extra).max() < 1e-9 * THRUST  # solved (hybr may flag its xtol at this tol)
     delta = b.preload + res.x_final
     tilt = math.hypot(delta[3], delta[4])
     assert tilt > delta[2]  # part of the thrust row has lifted off

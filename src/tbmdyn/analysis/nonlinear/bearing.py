@@ -120,6 +120,19 @@ def machine_bearing(tbm: TBMModel, x_s: np.ndarray) -> RollerBearing:
     thrust, the static radial and tilting loads) plus the weight of the supported mass
     (``bearing_radial_load``, downwards: gravity is not in the model, so the bearing carries it
     as a preload).
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> from tbmdyn.analysis.forcing import generalized_load
+    >>> from tbmdyn.analysis.nonlinear.machine_run import TimeDomainSystem
+    >>> from tbmdyn.excitation.loads import make_loads
+    >>> tbm = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller"]))
+    >>> system = TimeDomainSystem.build(tbm, generalized_load(tbm, make_loads(tbm.machine).mean_loads())[0])
+    >>> b = system.bearing  # machine_bearing(tbm, system.x_s)
+    >>> f = b.force(b.preload)[0]  # the law at the preload: the static bearing force and the weight
+    >>> f"{f[2] / 1e6:.2f} MN thrust, {b.preload[2] * 1e6:.1f} um"
+    '10.63 MN thrust, 28.9 um'
     """
     machine = tbm.machine
     rollers = machine.ring.bearing_rollers
