@@ -270,3 +270,48 @@ def test_bearing_model_option_and_refusals():
     with pytest.raises(InputError, match="modal coordinates") as exc:
         simulate_event(link, None, duration=0.001)
     assert exc.value.key == "ring.bearing_model" and "\n" not in str(exc.value)
+
+
+def test_mesh_contact_loss_located_with_the_roller_bearing():
+    """A 40 Hz pinion torque of 1.5 x the mean opens every mesh: with the roller bearing the flank
+    changes are located as on the backlash-only path of the same system, the bearing moving them
+    by ~1e-3 of a step. Over the first 17 ms only: later, grazing contacts (two meshes hitting
+    within 0.1 us of each other) come and go with any perturbation, on either path."""
+    import tbmdyn
+    from tbmdyn.analysis.forcing import generalized_load
+    from tbmdyn.analysis.nonlinear.machine_run import TimeDomainSystem, cutting_force
+    from tbmdyn.excitation.loads import make_loads
+    from tbmdyn.model.labels import dof_label
+
+    tbm = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller"]))
+    s = TimeDomainSystem.build(tbm, generalized_load(tbm, make_loads(tbm.machine).mean_loads())[0])
+    dt, steps = 1e-4, 170
+    F = cutting_force(tbm, dt, s.f_static)(0, steps + 1)
+    t = np.arange(steps + 1) * dt
+    pinions = [tbm.dofs.index(dof_label(f"pinion{j + 1}", "rz")) for j in range(8)]
+    F[:, pinions] += 1.5 * s.control.mean_torque * np.sin(2 * np.pi * 40.0 * t)[:, None]
+    b = tbm.machine.drive.backlash
+    plain = integrate_nonlinear(s.M, s.C, s.K, F, dt, steps, mesh=s.mesh, backlash=b)
+    roller = integrate_nonlinear(s.M, s.C, s.K, F, dt, steps, mesh=s.mesh, backlash=b, bearing=s.bearing)
+    ep, er = plain.events(), roller.events()
+    assert len(ep) > 20 and list(er["kind"]) == list(ep["kind"]) and list(er["mesh"]) == list(ep["mesh"])
+    assert np.abs(er["time_s"].to_numpy() - ep["time_s"].to_numpy()).max() < 0.01 * dt
+    assert np.abs(roller.displacement - plain.displacement).max() > 0  # the bearing is in the run
+
+
+def test_newton_failure_names_the_bearing_dof(monkeypatch):
+    import tbmdyn
+    from tbmdyn.analysis.forcing import generalized_load
+    from tbmdyn.analysis.nonlinear import machine_run
+    from tbmdyn.errors import InputError
+    from tbmdyn.excitation.loads import make_loads
+
+    tbm = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller"]))
+    s = machine_run.TimeDomainSystem.build(tbm, generalized_load(tbm, make_loads(tbm.machine).mean_loads())[0])
+
+    def fails(*args, **kwargs):
+        raise NewtonFailure("x", mesh=8 + 2, time=0.0123, step=123)  # coordinate 3 after the 8 meshes
+
+    monkeypatch.setattr(machine_run, "integrate_nonlinear", fails)
+    with pytest.raises(InputError, match=r"Newton did not converge at ring\.z \(main bearing\) at t = 0\.0123 s"):
+        machine_run.run_nonlinear(s, np.zeros((11, len(tbm.dofs))), duration=1e-3, dt=1e-4, backlash=1e-3)
