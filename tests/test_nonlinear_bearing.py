@@ -258,6 +258,7 @@ def test_machine_impact_bearing_loads_from_the_law(impact_runs):
 
 def test_bearing_model_option_and_refusals():
     import tbmdyn
+    from tbmdyn.analysis.nonlinear.events import parse_event
     from tbmdyn.analysis.nonlinear.scenario import simulate_event
     from tbmdyn.errors import InputError
 
@@ -266,10 +267,10 @@ def test_bearing_model_option_and_refusals():
     assert m.ring.bearing_rollers is not None  # the roller table's defaults
     with pytest.raises(InputError, match="bearing_model"):
         tbmdyn.load_machine(overrides=["ring.bearing_model=hertz"])
-    link = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller", "damping.model=link"]))
-    with pytest.raises(InputError, match="modal coordinates") as exc:
-        simulate_event(link, None, duration=0.001)
-    assert exc.value.key == "ring.bearing_model" and "\n" not in str(exc.value)
+    # a gripper slip changes K under the modal damping (no longer classical): the physical path
+    slip = tbmdyn.build(tbmdyn.load_machine(overrides=["ring.bearing_model=roller"]))
+    r = simulate_event(slip, parse_event("gripper-slip:time=0.002,ramp=0.002"), duration=0.005)
+    assert r.bearing is not None and r.result.bearing_coordinates.shape == (51, 5)
 
 
 def test_mesh_contact_loss_located_with_the_roller_bearing():
@@ -297,6 +298,13 @@ def test_mesh_contact_loss_located_with_the_roller_bearing():
     assert len(ep) > 20 and list(er["kind"]) == list(ep["kind"]) and list(er["mesh"]) == list(ep["mesh"])
     assert np.abs(er["time_s"].to_numpy() - ep["time_s"].to_numpy()).max() < 0.01 * dt
     assert np.abs(roller.displacement - plain.displacement).max() > 0  # the bearing is in the run
+    # the physical-coordinate path (for non-classical damping) on the same system: the same run,
+    # to Newton's tolerance (NEWTON_TOL of the 1 mm backlash, 1e-13 m, in each of two solutions)
+    physical = integrate_nonlinear(s.M, s.C, s.K, F, dt, steps, mesh=s.mesh, backlash=b, bearing=s.bearing,
+                                   modal=False)
+    assert np.abs(physical.bearing_coordinates - roller.bearing_coordinates).max() < 10 * NEWTON_TOL * b
+    assert np.abs(physical.displacement - roller.displacement).max() < 1e-8 * np.abs(roller.displacement).max()
+    assert np.abs(physical.event_time - roller.event_time).max() < 1e-6 * dt
 
 
 def test_newton_failure_names_the_bearing_dof(monkeypatch):

@@ -11,6 +11,7 @@ from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse
 from tbmdyn.analysis.newmark.packing import check_float, check_int, csr_arrays, dense_matrix
 from tbmdyn.analysis.nonlinear.bearing import RollerBearing
 from tbmdyn.analysis.nonlinear.bearing_kernel import advance_bearing
+from tbmdyn.analysis.nonlinear.bearing_physical import advance_bearing_physical
 from tbmdyn.analysis.nonlinear.kernel import advance_chunk, coefficients, flank_force
 from tbmdyn.analysis.nonlinear.modal_kernel import advance_modal
 from tbmdyn.analysis.nonlinear.result import NewtonFailure, NonlinearResult
@@ -99,8 +100,9 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         bearing: the roller main bearing on five coordinates
             (:class:`~tbmdyn.analysis.nonlinear.bearing.RollerBearing`): its law replaces the
             linear bearing that ``K_base`` carries (docs/model.md §5); Newton then runs on the
-            ``m + 5`` coordinates (:mod:`tbmdyn.analysis.nonlinear.bearing_kernel`, modal
-            coordinates only: ``C`` must be classical). None: the linear bearing.
+            ``m + 5`` coordinates (:mod:`tbmdyn.analysis.nonlinear.bearing_kernel` in modal
+            coordinates, :mod:`~tbmdyn.analysis.nonlinear.bearing_physical` otherwise). None: the
+            linear bearing.
 
     Returns:
         :class:`NonlinearResult`.
@@ -218,9 +220,19 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     modes = classical_modes(Md, Cd, Kd) if modal is None or modal else None
     if modal and modes is None:
         raise ValueError("modal: the damping is not classical (the modes of K, M do not diagonalize C)")
-    if bearing is not None and (modes is None or modal is False):
-        raise ValueError("bearing: the roller bearing integrates in modal coordinates; the damping must be "
-                         "classical (the modes of K, M diagonalize C)")
+    if bearing is not None and modes is None:  # the physical path on the rows [G; B]
+        Ga = np.ascontiguousarray(np.vstack([G, bearing.rows]))
+        Ua = np.ascontiguousarray((kinv @ Ga.T).T)
+        Sa = np.ascontiguousarray(Ga @ Ua.T)
+        Sa_inv = np.ascontiguousarray(np.linalg.inv(Sa))
+        nnz_a = max(1, int(np.max(np.count_nonzero(Ga, axis=1), initial=1)))
+        ga_idx = np.zeros((m + 5, nnz_a), np.int64)
+        ga_val = np.zeros((m + 5, nnz_a))
+        for j in range(m + 5):
+            nz = np.flatnonzero(Ga[j])
+            ga_idx[j, : len(nz)] = nz
+            ga_val[j, : len(nz)] = Ga[j, nz]
+        minv_ga = np.ascontiguousarray(Ga / m_diag if m_is_diag else np.linalg.solve(Md, Ga.T).T)
     if modes is not None:
         Phi, lam_k, lam_c = modes
         proj = np.ascontiguousarray(Md @ Phi)  # eta = Phi^T M y; a force row projects as f @ Phi
@@ -238,7 +250,13 @@ def integrate_nonlinear(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     i_start, f_last = 0, F[0].copy()
     while True:
         k_first = 1 if i_start == 0 else 0
-        if bearing is not None:
+        if bearing is not None and modes is None:
+            advance_bearing_physical(F, f_last, k_first, F.shape[0], i_start, t0, dt, beta, gamma, sysm, kinv_t, Ua,
+                                     Sa, Sa_inv, Ga, ga_idx, ga_val, minv_ga, mesh_t, p, kmean, bl, brg,
+                                     NEWTON_TOL * scale, NEWTON_TOL, newton_iterations, EVENT_TOL * scale, MIN_SUBSTEP,
+                                     MAX_SUBSTEPS, locate, y, v, a, phi, output_every, out_y, out_v, out_f, out_s,
+                                     out_b, peak, ev_t, ev_j, ev_s, ev_n, status)
+        elif bearing is not None:
             advance_bearing(F, f_last, k_first, F.shape[0], i_start, t0, dt, beta, gamma, lam_k, lam_c, psi, psi_t,
                             np.abs(psi_t), phi_t, S, S_inv, dfull, mesh_t, p, kmean, bl, brg, NEWTON_TOL * scale,
                             NEWTON_TOL, newton_iterations, EVENT_TOL * scale, MIN_SUBSTEP, MAX_SUBSTEPS, locate,
