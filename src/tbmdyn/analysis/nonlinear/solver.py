@@ -18,8 +18,9 @@ from tbmdyn.analysis.nonlinear.result import NewtonFailure, NonlinearResult
 
 NEWTON_TOL = 1e-10
 """Newton's convergence tolerance on the mesh coordinates: the residual of ``z + S phi(z) = z0``
-(m) relative to the larger of the deflection scale ``max(|p_j|, b_j)`` and the size of the terms
-of ``g_j . y`` (a large rigid rotation of the drive costs digits in ``z``)."""
+(m) relative to the larger of the deflection scale ``max(|p_j|, b_j)`` (with the roller bearing
+also its preload deflections ``|delta_0|``, the same tolerance on its five coordinates) and the
+size of the terms of ``g_j . y`` (a large rigid rotation of the drive costs digits in ``z``)."""
 
 EVENT_TOL = 1e-6
 """A located contact change lies within this fraction of the deflection scale of its boundary
