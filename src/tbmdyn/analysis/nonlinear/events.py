@@ -12,17 +12,29 @@ from tbmdyn.errors import InputError
 from tbmdyn.machine.units import parse_quantity
 from tbmdyn.model.labels import dof_label, motor_dofs
 
+HOLD_STIFFNESS = 3.5e10
+"""After an emergency stop the rock holds the cutterhead (``center.rz``) by this torsional stiffness,
+N*m/rad [assumed: the mean load torque of the default machine within 0.1 mrad]."""
+
+START_LOADS = ("speed", "full")
+"""A start-up's cutting load: rising with the speed (``speed``: the thrust is brought up with the
+rotation) or at its full value from the start (``full``: the drive holds it at rest)."""
+
 SCENARIOS: dict[str, dict[str, tuple[str, object]]] = {
     "impact": {"time": ("s", 0.1), "duration": ("s", 0.01), "magnitude": ("N", 5.0e5),
                "body": ("body", "split1"), "direction": ("dof", "z")},
     "jam": {"time": ("s", 0.1), "ramp": ("s", 0.05), "breakaway": ("N*m", None), "slip_torque": ("N*m", None)},
     "motor-trip": {"time": ("s", 0.1), "motor": ("int", 1)},
     "gripper-slip": {"time": ("s", 0.1), "ramp": ("s", 0.05), "fraction": ("1", 0.1), "gripper": ("int", 1)},
+    "start-up": {"time": ("s", 0.0), "ramp": ("s", 2.0), "speed_rpm": ("rpm", None), "load": ("load", "speed")},
+    "emergency-stop": {"time": ("s", 0.1), "brake": ("N*m", 0.0), "hold": ("N*m/rad", HOLD_STIFFNESS)},
 }
 """Each scenario's parameters: (SI unit or kind, default). ``jam.breakaway`` defaults to twice the
 mean load torque [assumed]; ``jam.slip_torque`` (none by default) puts a torque-limiting coupling
 in every motor shaft that slips above it; ``impact.magnitude`` is the force of the rock on the machine, acting
-against the DOF's positive direction (a boulder pushes a split back from the face: ``-z``)."""
+against the DOF's positive direction (a boulder pushes a split back from the face: ``-z``).
+``start-up.speed_rpm`` defaults to the operation speed; ``emergency-stop.brake`` is the braking
+torque of each motor at its shaft (0: the motors coast)."""
 
 JAM_BREAKAWAY_FACTOR = 2.0
 """Default breakaway torque of a jam, in multiples of the mean load torque [assumed]."""
@@ -47,7 +59,7 @@ class Event:
 
 
 def _value(text: str, kind: str, key: str) -> object:
-    if kind in ("body", "dof"):
+    if kind in ("body", "dof", "load"):
         return text
     if kind == "int":
         try:
@@ -58,7 +70,7 @@ def _value(text: str, kind: str, key: str) -> object:
         value = float(text)
     except ValueError:
         try:
-            value = parse_quantity(text, kind if kind != "1" else "")
+            value = parse_quantity(text, {"1": "", "rpm": "1/min"}.get(kind, kind))
         except Exception as exc:  # the unit parser's own message
             raise InputError(str(exc), key=key) from None
     if not np.isfinite(value):
@@ -110,6 +122,16 @@ def check_event(event: Event, dofs: tuple[str, ...], duration: float, n_motors: 
         raise InputError("must be > 0 N*m", key=f"{where}.breakaway")
     if event.name == "jam" and p.get("slip_torque") is not None and not float(p["slip_torque"]) > 0:
         raise InputError("must be > 0 N*m", key=f"{where}.slip_torque")
+    if event.name == "start-up":
+        if p["load"] not in START_LOADS:
+            raise InputError(f"must be one of {', '.join(START_LOADS)}, got {p['load']!r}", key=f"{where}.load")
+        if p["speed_rpm"] is not None and not float(p["speed_rpm"]) > 0:
+            raise InputError("must be > 0 rpm", key=f"{where}.speed_rpm")
+    if event.name == "emergency-stop":
+        if not float(p["brake"]) >= 0:
+            raise InputError(f"must be >= 0 N*m, got {float(p['brake']):g}", key=f"{where}.brake")
+        if not float(p["hold"]) > 0:
+            raise InputError(f"must be > 0 N*m/rad, got {float(p['hold']):g}", key=f"{where}.hold")
     if event.name == "motor-trip" and not 1 <= int(p["motor"]) <= n_motors:
         raise InputError(f"motor {p['motor']} does not exist (1..{n_motors})", key=f"{where}.motor")
     if event.name == "gripper-slip":

@@ -105,16 +105,24 @@ def run_nonlinear(system: TimeDomainSystem, force: Callable[[int, int], np.ndarr
                          key="solver") from None
 
 
-def cutting_force(tbm: TBMModel, dt: float, f_static: np.ndarray) -> Callable[[int, int], np.ndarray]:
+def cutting_force(tbm: TBMModel, dt: float, f_static: np.ndarray,
+                  rotation=None) -> Callable[[int, int], np.ndarray]:
     """Rows ``i0 .. i1 - 1`` of the cutting load about ``f_static`` at ``t = i dt`` (plus the motor
-    torques, which ``f_static`` contains)."""
+    torques, which ``f_static`` contains). With a ``rotation`` (a speed event's
+    :class:`~tbmdyn.analysis.nonlinear.rotation.ReferenceRotation`) the loads are those of the
+    angle turned (at its ``load_time``), times its ``load_scale``, and the reference's d'Alembert
+    force ``-M r theta_r''`` is added."""
     from tbmdyn.excitation.loads import make_loads
 
     loads = make_loads(tbm.machine)
     u = f_static - generalized_load(tbm, loads.mean_loads())[0]
+    inertia = None if rotation is None else tbm.matrices.M @ tbm.rigid_rotation_shape()
 
     def force(i0: int, i1: int) -> np.ndarray:
         t = np.arange(i0, i1) * dt
-        return generalized_load(tbm, loads.body_loads(t)) + u - f_static
+        if rotation is None:
+            return generalized_load(tbm, loads.body_loads(t)) + u - f_static
+        cut = generalized_load(tbm, loads.body_loads(rotation.load_time(t))) * rotation.load_scale(t)[:, None]
+        return cut + u - f_static - np.outer(rotation.acceleration(t), inertia)
 
     return force

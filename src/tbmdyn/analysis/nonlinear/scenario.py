@@ -4,6 +4,7 @@ mesh force peaks and dynamic factors, contact loss and impacts per mesh, bearing
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,6 +24,13 @@ from tbmdyn.analysis.nonlinear.events import (
 )
 from tbmdyn.analysis.nonlinear.machine_run import TimeDomainSystem, cutting_force, run_nonlinear
 from tbmdyn.analysis.nonlinear.result import NonlinearResult
+from tbmdyn.analysis.nonlinear.rotation import (
+    ReferenceRotation,
+    brake_torque,
+    center_rotation,
+    reference_rotation,
+    speed_event,
+)
 from tbmdyn.analysis.response import DriveControl, controlled_matrices
 from tbmdyn.analysis.response_data import ResponseResult
 from tbmdyn.errors import InputError
@@ -38,6 +46,9 @@ class Phase:
     dK: np.ndarray  # noqa: N815 - the matrices' names
     dC: np.ndarray  # noqa: N815
     du: np.ndarray
+    anchor: tuple[int, float] | None = None
+    """``(i, k)``: a spring ``k`` from DOF ``i`` to ground, unstressed at the state the phase starts
+    from (``du[i]`` gets ``k x_i`` there)."""
 
 
 @dataclass
@@ -66,6 +77,16 @@ class EventResult:
     steps, elastic while stuck, the friction torque while slipping."""
     coupling_slips: int = 0
     """How many times a coupling began to slip."""
+    rotation: ReferenceRotation | None = None
+    """With a speed event (``start-up``, ``emergency-stop``): the reference rotation the
+    coordinates are measured from (docs/model.md §16); None: the steady ``Omega t``."""
+
+    def cutterhead_speed(self) -> np.ndarray:
+        """The cutterhead's speed (rad/s) at the kept steps: the reference's plus ``center.rz``'s."""
+        res = self.result
+        omega = 2.0 * np.pi * self.tbm.machine.operation.speed_rpm / 60.0
+        ref = np.full(len(res.time), omega) if self.rotation is None else self.rotation.speed(res.time)
+        return ref + res.velocity[:, center_rotation(self.tbm)]
 
     @property
     def label(self) -> str:
@@ -173,7 +194,8 @@ COUPLING_CHUNK = 64
 for a change of a coupling's state (the piece is integrated again up to the step before it)."""
 
 
-def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_steps: int) -> list[Phase]:
+def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_steps: int,
+            rotation: ReferenceRotation | None = None) -> list[Phase]:
     """The phases of the run: one at step 0, and one for each change of the matrices by an event,
     sorted by start (each phase's change adds to those before it)."""
     tbm, n = system.tbm, len(system.tbm.dofs)
@@ -195,6 +217,8 @@ def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_step
         du[j] = -c.mean_torque
         phases.append(Phase(min(n_steps, round(float(event.params["time"]) / dt)), K_b - K_now, C_b - C_now, du))
         C_now, K_now = C_b, K_b
+    for event in (e for e in events if e.name == "emergency-stop"):
+        phases.extend(_stop_phases(system, event, rotation, dt, n_steps))
     slipping: set[int] = set()
     for event in (e for e in events if e.name == "gripper-slip"):
         if int(event.params["gripper"]) in slipping:
@@ -210,6 +234,33 @@ def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_step
             phases.append(Phase(min(n_steps, start + round(ramp * (s - 0.5) / GRIPPER_SLIP_STAGES)),
                                 -drop / GRIPPER_SLIP_STAGES * np.outer(g, g), zero, np.zeros(n)))
     return sorted(phases, key=lambda ph: ph.start)
+
+
+def _stop_phases(system: TimeDomainSystem, event: Event, rotation: ReferenceRotation, dt: float,
+                 n_steps: int) -> list[Phase]:
+    """An emergency stop: at its time every drive's torque and speed loop leave, the brakes act
+    (``-T_b`` against each motor's rotation); at the reference's stop the brakes are released and
+    the rock holds ``center.rz`` by a spring unstressed where it is, carrying the mean load torque."""
+    tbm, n = system.tbm, len(system.tbm.dofs)
+    c = system.control
+    C_b, K_b = controlled_matrices(tbm, DriveControl(c.stiffness, c.damping, c.mean_torque, ()))
+    r = tbm.rigid_rotation_shape()
+    motors = [tbm.dofs.index(d) for d in motor_dofs(tbm.dofs)]
+    brake = np.zeros(n)
+    brake[motors] = -brake_torque(event) * np.sign(r[motors])
+    du = brake.copy()
+    du[list(c.motor_dofs)] -= c.mean_torque
+    trip = Phase(min(n_steps, round(float(event.params["time"]) / dt)), K_b - system.K, C_b - system.C, du)
+    i_c = center_rotation(tbm)
+    k_hold = float(event.params["hold"])
+    mean_load = system.f_static.copy()
+    mean_load[list(c.motor_dofs)] -= c.mean_torque
+    du_hold = -brake
+    du_hold[i_c] -= float(r @ mean_load) / r[i_c]  # the rock's reaction: the mean load torque
+    dK = np.zeros((n, n))
+    dK[i_c, i_c] = k_hold
+    hold = Phase(n_steps + 1, dK, np.zeros((n, n)), du_hold, anchor=(i_c, k_hold))  # starts at the stop
+    return [trip, hold]
 
 
 def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, *, duration: float = 0.5,
@@ -258,12 +309,19 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
     from tbmdyn.excitation.loads import make_loads
 
     mean_loads = make_loads(machine).mean_loads()
-    system = TimeDomainSystem.build(tbm, generalized_load(tbm, mean_loads)[0])
+    mean_force = generalized_load(tbm, mean_loads)[0]
+    system = TimeDomainSystem.build(tbm, mean_force)
     n_steps = round(duration / dt)
-    cutting = cutting_force(tbm, dt, system.f_static)
+    speed = speed_event(events)
+    rotation = None if speed is None else reference_rotation(tbm, speed, mean_force)
+    cutting = cutting_force(tbm, dt, system.f_static, rotation)
     mean_torque = float(mean_loads.resultants[1])
+    f_mesh = system.mesh.frequency_hz
+    if rotation is not None and not force_dt and f_mesh * rotation.w1 / rotation.omega * 20 * dt > 1 + 1e-9:
+        raise InputError(f"dt {dt:g} s exceeds 1/20 of the mesh period at {speed.params['speed_rpm']:g} rpm",
+                         key="event.start-up.speed_rpm")
 
-    phases = _phases(system, events, dt, n_steps)
+    phases = _phases(system, events, dt, n_steps, rotation)
     forced = [e for e in events if e.name in ("impact", "jam")]
     slip = [float(e.params["slip_torque"]) for e in events if e.name == "jam" and e.params.get("slip_torque")]
     couplings = SlipCouplings.of(tbm, min(slip)) if slip else None
@@ -273,13 +331,26 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
     parts: list[NonlinearResult] = []
     shafts: list[np.ndarray] = []
     x0 = v0 = None
+    if rotation is not None and rotation.load_follows:  # at rest without load: x = K^-1 (T_m0 u)
+        x0, v0 = -np.linalg.solve(system.K, mean_force), np.zeros(len(tbm.dofs))
     starts = [ph.start for ph in phases]
+    hold = next((ph for ph in phases if ph.anchor is not None), None)
+    trip_step = next((min(n_steps, round(float(e.params["time"]) / dt)) for e in events
+                      if e.name == "emergency-stop"), n_steps)
+    i_c, r_shape = center_rotation(tbm), tbm.rigid_rotation_shape()
     cursor, changed_at, repeats = 0, -1, 0
     while cursor < n_steps or not parts:
         q = max(i for i, st in enumerate(starts) if st <= cursor)
-        stop = next((st for st in starts if st > cursor), n_steps)
+        stop = min(n_steps, next((st for st in starts if st > cursor), n_steps))
         if couplings is not None:  # a change of a coupling's state integrates again from the last one
             stop = min(stop, cursor + COUPLING_CHUNK)
+        if rotation is not None:  # while the speed changes, pieces of one mesh frequency
+            stop = min(stop, rotation.piece_end(cursor, dt, f_mesh) or stop)
+        for ph in phases[: q + 1]:
+            if ph.anchor is not None:
+                i, k = ph.anchor
+                ph.du[i] += k * ((0.0 if x0 is None else x0[i]) + system.x_s[i])
+                ph.anchor = None
         dK = sum((p.dK for p in phases[: q + 1]), np.zeros_like(system.K))
         dC = sum((p.dC for p in phases[: q + 1]), np.zeros_like(system.C))
         du = sum((p.du for p in phases[: q + 1]), np.zeros(len(tbm.dofs)))
@@ -294,8 +365,9 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
                 rows += event_force(e, tbm.dofs, np.arange(i0 + offset, i1 + offset) * dt, mean_torque)
             return rows
 
+        mesh = system.mesh if rotation is None else rotation.mesh(system.mesh, cursor * dt, stop * dt)
         sysq = TimeDomainSystem(tbm, system.control, system.M, system.C + dC, system.K + dK, system.f_static,
-                                system.x_s, system.mesh)
+                                system.x_s, mesh)
 
         def run(steps: int, sysq: TimeDomainSystem = sysq, force=force, x0=x0, v0=v0,
                 cursor: int = cursor) -> NonlinearResult:
@@ -303,6 +375,27 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
                                  output_every=1, x0=x0, v0=v0, t0=cursor * dt)
 
         part = run(stop - cursor)
+        if hold is not None and cursor >= trip_step:
+            # an emergency stop: the cutterhead comes to rest where its speed reaches 0
+            w = rotation.speed(part.time) + part.velocity[:, i_c]
+            rest = np.flatnonzero(w[1:] <= 0.0)
+            if len(rest):
+                k = int(rest[0]) + 1
+                k = k if -w[k] < w[k - 1] else k - 1
+                if k >= 1:
+                    part = run(k)
+                    parts.append(part)
+                    x0, v0 = part.x_final, part.v_final
+                    cursor += k
+                # the reference stops there: the coordinates take over its speed
+                v0 = (np.zeros(len(tbm.dofs)) if v0 is None else v0) + r_shape * float(rotation.speed(cursor * dt))
+                rotation = rotation.stopped_at(cursor * dt)
+                cutting = cutting_force(tbm, dt, system.f_static, rotation)
+                hold.start = cursor
+                phases.sort(key=lambda ph: ph.start)
+                starts = [ph.start for ph in phases]
+                hold = None
+                continue
         found = None if couplings is None else couplings.first_change(part.displacement + system.x_s,
                                                                       part.velocity)
         if found is not None:  # integrate again up to the step before the change, which starts a phase there
@@ -334,10 +427,14 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
         if e.name == "motor-trip":
             after = result.time >= min(n_steps, round(float(e.params["time"]) / dt)) * dt
             motor[after, int(e.params["motor"]) - 1] = 0.0
+        if e.name == "emergency-stop":
+            t_trip = min(n_steps, round(float(e.params["time"]) / dt)) * dt
+            motor[result.time >= t_trip] = -brake_torque(e)
+            motor[result.time > rotation.t_end] = 0.0
     static_force = system.mesh.k_mean * system.mesh.preload
     return EventResult(tbm, events[0] if events else None, b, result, system.x_s, static_force, motor,
                        system.control.mean_torque, events, dt, output_every, shaft,
-                       0 if couplings is None else couplings.slips)
+                       0 if couplings is None else couplings.slips, rotation)
 
 
 def _join(parts: list[NonlinearResult], output_every: int) -> NonlinearResult:
