@@ -70,7 +70,7 @@ def _value(text: str, kind: str, key: str) -> object:
         value = float(text)
     except ValueError:
         try:
-            value = parse_quantity(text, {"1": "", "rpm": "1/min"}.get(kind, kind))
+            value = parse_quantity(text, kind if kind != "1" else "")
         except Exception as exc:  # the unit parser's own message
             raise InputError(str(exc), key=key) from None
     if not np.isfinite(value):

@@ -101,7 +101,9 @@ class ReferenceRotation:
         if i >= i_b:
             return None
         a = abs(self.acceleration_value)
-        h = math.sqrt(8.0 * MESH_PHASE_TOL * self.omega / (mesh_frequency_hz * a)) if mesh_frequency_hz > 0 else math.inf
+        if mesh_frequency_hz <= 0:
+            return i_b
+        h = math.sqrt(8.0 * MESH_PHASE_TOL * self.omega / (mesh_frequency_hz * a))
         return min(i_b, i + max(1, math.floor(h / dt)))
 
     def mesh(self, base: MeshVariation, t_a: float, t_b: float) -> MeshVariation:

@@ -4,7 +4,6 @@ mesh force peaks and dynamic factors, contact loss and impacts per mesh, bearing
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -359,7 +358,7 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
             dK, du = dK + cK, du + cu
         const = du - dK @ system.x_s
 
-        def force(i0: int, i1: int, offset: int = cursor, const: np.ndarray = const) -> np.ndarray:
+        def force(i0: int, i1: int, offset: int = cursor, const: np.ndarray = const, cutting=cutting) -> np.ndarray:
             rows = cutting(i0 + offset, i1 + offset) + const
             for e in forced:
                 rows += event_force(e, tbm.dofs, np.arange(i0 + offset, i1 + offset) * dt, mean_torque)
@@ -429,7 +428,8 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
             motor[after, int(e.params["motor"]) - 1] = 0.0
         if e.name == "emergency-stop":
             t_trip = min(n_steps, round(float(e.params["time"]) / dt)) * dt
-            motor[result.time >= t_trip] = -brake_torque(e)
+            sense = np.sign(r_shape[[tbm.dofs.index(d) for d in motor_dofs(tbm.dofs)]])
+            motor[result.time >= t_trip] = -brake_torque(e) * sense
             motor[result.time > rotation.t_end] = 0.0
     static_force = system.mesh.k_mean * system.mesh.preload
     return EventResult(tbm, events[0] if events else None, b, result, system.x_s, static_force, motor,
