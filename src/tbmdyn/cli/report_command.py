@@ -37,7 +37,10 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
            sensors: Annotated[Path | None, typer.Option("--sensors", help="sensor file (TOML) of the "
                                                         "--measured record")] = None,
            band: Annotated[str, typer.Option("--band", help="band of the identification LOW:HIGH, "
-                                             "Hz")] = "2:100") -> None:
+                                             "Hz")] = "2:100",
+           event: Annotated[list[str] | None, typer.Option("--event", help="NAME:PARAM=VALUE,... adds the "
+                                                           "section 'Events', one nonlinear run per event "
+                                                           "(repeatable)")] = None) -> None:
     """Everything for one machine as a self-contained HTML report: DIR/index.html, figures, data."""
     from tbmdyn.cli.measure_commands import parse_band
 
@@ -48,11 +51,12 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
     from tbmdyn.report import stage_count, terminal_progress, write_report
 
     machine = machine_from_options(config, set_)
-    with terminal_progress(stage_count(studies, export or (), measured is not None)) as stage:
+    with terminal_progress(stage_count(studies, export or (), measured is not None, bool(event))) as stage:
         result = write_report(machine, output, studies=studies, export=export or (),
                               duration=duration, source=str(config) if config else None,
                               overrides=set_ or (), progress=stage, single_file=single_file,
-                              measured=measured, sensors=sensors, measured_band=measured_band)
+                              measured=measured, sensors=sensors, measured_band=measured_band,
+                              events=event or ())
     for warning in result.warnings:
         sys.stderr.write(f"tbmdyn: warning: {warning}\n")
     make_console(stderr=True).print(f"wrote {result.index} ({result.size_bytes / 1e6:.1f} MB, "

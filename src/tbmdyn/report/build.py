@@ -119,7 +119,7 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                  source: str | None = None, overrides: Sequence[str] = (),
                  progress: Stages | None = None, single_file: bool = False,
                  measured: str | Path | None = None, sensors: str | Path | None = None,
-                 measured_band: tuple[float, float] = (2.0, 100.0)) -> ReportResult:
+                 measured_band: tuple[float, float] = (2.0, 100.0), events: Sequence[str] = ()) -> ReportResult:
     """Write the HTML report of ``machine`` into the folder ``out_dir``.
 
     The report is built in a temporary sibling folder and renamed into place when complete: an
@@ -151,6 +151,9 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     measured, sensors : str or Path, optional
         A measured record (CSV, UFF, TDMS) and its sensor file: the report gets the section
         "Measured against the model" of ``tbmdyn compare`` (identified in ``measured_band``, Hz).
+    events : sequence of str
+        Operating events ``NAME:PARAM=VALUE,...`` (docs/model.md §16): the report gets the section
+        "Events", one nonlinear run per event (none by default).
 
     Returns
     -------
@@ -190,6 +193,9 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
 
         record = read_record(measured, load_sensors(sensors))
         check_band(record, measured_band)
+    from tbmdyn.analysis.nonlinear.events import parse_event
+
+    parsed_events = [parse_event(s, key="event") for s in events]  # bad input fails fast
     if not isinstance(machine, Machine):
         source = source or (str(machine) if machine is not None else "<built-in machine>")
         machine = api.load_machine(machine, overrides)
@@ -231,6 +237,10 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         with stage("loads and life"):
             sections.append(("loads-and-life", loads_section(page, sim, reason, machine)))
             status["loads-and-life"] = "ok" if sim is not None else reason
+        if parsed_events:
+            with stage("events"):
+                sections.append(("events", event_report_section(page, report.tbm, parsed_events)))
+                status["events"] = "ok"
         if studies:
             with stage("parameter studies"):
                 studies_html, st = studies_section(page, machine, warnings)
@@ -277,6 +287,17 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                         index=target if single_file else target / "index.html",
                         seconds=_time.perf_counter() - t_start, warnings=warnings,
                         sections=status, single_file=single_file)
+
+
+def event_report_section(page: Page, tbm: TBMModel, events: Sequence) -> str:
+    """The "Events" section: each event (parsed) run alone on ``tbm`` for its span
+    (:func:`tbmdyn.analysis.nonlinear.events.event_span`), kept every 5th step."""
+    from tbmdyn.analysis.nonlinear.events import event_span
+    from tbmdyn.analysis.nonlinear.scenario import simulate_event
+    from tbmdyn.report.sections.events import events_section
+
+    runs = [simulate_event(tbm, e, duration=event_span(e), output_every=5) for e in events]
+    return events_section(page, runs)
 
 
 def measured_report_section(page: Page, tbm, record, band_hz: tuple[float, float]) -> str:

@@ -38,12 +38,14 @@ SECTION_IDS = {
     "frequency-response": "Frequency response",
     "time-response": "Time response",
     "loads-and-life": "Loads and life",
+    "events": "Events",
     "parameter-studies": "Parameter studies",
     "against-the-paper": "Against the paper",
     "measured-vs-model": "Measured against the model",
     "files": "Data and files",
 }
-"""Stable ``id`` of every ``<h2>`` and its title (``parameter-studies`` only with studies)."""
+"""Stable ``id`` of every ``<h2>`` and its title (``parameter-studies`` only with studies, ``events``
+only with events)."""
 
 
 def escape(value: Any) -> str:

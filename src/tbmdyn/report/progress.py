@@ -56,6 +56,6 @@ def terminal_progress(total: int) -> Iterator[Callable[[str], contextlib.Abstrac
         yield _RichStages(progress, task)
 
 
-def stage_count(studies: bool, export: Sequence[str], measured: bool = False) -> int:
+def stage_count(studies: bool, export: Sequence[str], measured: bool = False, events: bool = False) -> int:
     """The number of stages :func:`tbmdyn.report.write_report` reports with these options."""
-    return 8 + int(studies) + int(bool(export)) + int(measured)
+    return 8 + int(studies) + int(bool(export)) + int(measured) + int(events)

@@ -141,6 +141,25 @@ def check_event(event: Event, dofs: tuple[str, ...], duration: float, n_motors: 
             raise InputError(f"must lie in (0, 1], got {float(p['fraction']):g}", key=f"{where}.fraction")
 
 
+EVENT_TAIL = 0.4
+"""A run shown for an event goes on this long (s) after the event's own span."""
+
+
+def event_span(event: Event) -> float:
+    """A run length (s) that shows ``event`` whole and ``EVENT_TAIL`` after it (at least 0.5 s):
+    the end of its ramp or pulse, for an emergency stop 0.6 s (the default machine stops in
+    0.33 s), for a motor trip 1 s (the speed loops' reaction).
+
+    >>> event_span(parse_event("start-up:ramp=2"))
+    2.4
+    """
+    p = event.params
+    t = float(p["time"])
+    extra = {"impact": "duration", "jam": "ramp", "gripper-slip": "ramp", "start-up": "ramp"}.get(event.name)
+    span = t + (float(p[extra]) if extra else {"emergency-stop": 0.6, "motor-trip": 1.0}[event.name])
+    return max(0.5, round(span + EVENT_TAIL, 6))
+
+
 def event_force(event: Event, dofs: tuple[str, ...], t: np.ndarray, mean_torque: float) -> np.ndarray:
     """The extra generalized force of an impact or a jam at times ``t`` (rows), N and N*m.
 

@@ -178,6 +178,13 @@ class EventResult:
         return ResponseResult(time=res.time, dofs=tuple(self.tbm.dofs), displacement=res.displacement + self.x_s,
                               velocity=res.velocity, loads=resultants, static=self.x_s, force=None, attrs=attrs)
 
+    def plot(self):
+        """The run's figure (:func:`tbmdyn.analysis.figures.events.plot_event`): mesh forces, shaft
+        torques, bearing loads and flank states over time."""
+        from tbmdyn.analysis.figures.events import plot_event
+
+        return plot_event(self)
+
     def to_pandas(self) -> pd.DataFrame:
         """Mesh forces, shaft torques and bearing loads at the kept steps, indexed by time (s)."""
         df = self.result.to_pandas()
