@@ -15,7 +15,8 @@ from tbmdyn.errors import InputError
 @guarded
 def events(config: ConfigOpt = None, set_: SetOpt = None,
            event: Annotated[list[str] | None, typer.Option(
-               "--event", help="NAME:PARAM=VALUE,... (impact, jam, motor-trip, gripper-slip), repeatable; "
+               "--event", help="NAME:PARAM=VALUE,... (impact, jam, motor-trip, gripper-slip, start-up, "
+                               "emergency-stop), repeatable; "
                                "default: the machine's operation.events, else steady boring")] = None,
            duration: Annotated[float, typer.Option(help="machine time, s")] = 0.5,
            dt: Annotated[float | None, typer.Option(help="time step, s (default solver.dt)")] = None,
