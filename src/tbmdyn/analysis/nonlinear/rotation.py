@@ -44,6 +44,15 @@ class ReferenceRotation:
 
     ``omega`` is the operation speed the loads and the mesh wave are defined at; ``load_follows``
     makes the cutting loads scale with ``speed / w1`` (a start-up whose load rises with the speed).
+
+    Examples
+    --------
+    A start-up from rest to 0.5 rad/s over 2 s from t = 1 s: half way it turns at 0.25 rad/s and
+    has turned 0.25 rad; it then runs at the target speed.
+
+    >>> rot = ReferenceRotation(0.5, 0.0, 0.5, 1.0, 3.0)
+    >>> float(rot.speed(2.0)), float(rot.angle(2.0)), float(rot.acceleration(2.0)), float(rot.speed(4.0))
+    (0.25, 0.125, 0.25, 0.5)
     """
 
     omega: float
@@ -154,7 +163,21 @@ def stop_deceleration(tbm: TBMModel, mean_force: np.ndarray, event: Event) -> fl
 
 
 def reference_rotation(tbm: TBMModel, event: Event | None, mean_force: np.ndarray) -> ReferenceRotation:
-    """The reference rotation of a run with ``event`` (steady: ``Omega t``)."""
+    """The reference rotation of a run with ``event`` (steady: ``Omega t``): a start-up's ramp
+    from rest, or an emergency stop's deceleration by :func:`stop_deceleration` (rad, s).
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> from tbmdyn.analysis.forcing import generalized_load
+    >>> from tbmdyn.analysis.nonlinear.events import parse_event
+    >>> from tbmdyn.excitation.loads import make_loads
+    >>> tbm = tbmdyn.build(tbmdyn.load_machine())
+    >>> f = generalized_load(tbm, make_loads(tbm.machine).mean_loads())[0]
+    >>> rot = reference_rotation(tbm, parse_event("emergency-stop:time=0.1"), f)
+    >>> round(rot.t_end - 0.1, 3)  # s to rest from 5.6 rpm against the mean load torque
+    0.346
+    """
     omega = 2.0 * math.pi * tbm.machine.operation.speed_rpm / 60.0
     if event is None:
         return ReferenceRotation(omega, omega, omega, 0.0, 1.0)

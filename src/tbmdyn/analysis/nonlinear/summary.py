@@ -34,7 +34,7 @@ def event_table(summaries: Sequence[dict[str, Any]]) -> pd.DataFrame:
     >>> row = {"event": "steady", "peak_mesh_force_n": 3.0e5, "dynamic_factor": 1.25, "contact_lost": False,
     ...        "first_contact_loss_s": None, "meshes": [{"back_impacts": 0}], "peak_bearing_radial_n": 6e5,
     ...        "peak_bearing_axial_n": 1.1e7, "peak_shaft_torque_nm": 4.0e4, "static_shaft_torque_nm": 3.5e4}
-    >>> event_table([row]).loc["steady", "peak mesh force (kN)"]
+    >>> float(event_table([row]).loc["steady", "peak mesh force (kN)"])
     300.0
     """
     rows = []
