@@ -49,4 +49,6 @@ def event_table(summaries: Sequence[dict[str, Any]]) -> pd.DataFrame:
             "peak_shaft_torque_knm": s["peak_shaft_torque_nm"] / 1e3,
             "static_shaft_torque_knm": s["static_shaft_torque_nm"] / 1e3})
     frame = pd.DataFrame(rows, columns=["event", *EVENT_COLUMNS]).set_index("event")
+    loss = frame["first_contact_loss_s"].astype(object)  # None (shown as a dash) where kept
+    frame["first_contact_loss_s"] = loss.where(frame["contact_lost"].astype(bool), None)
     return frame.rename(columns=EVENT_COLUMNS)
