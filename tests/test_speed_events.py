@@ -125,7 +125,7 @@ def momentum_after(r, tbm, t_trip):
     left, right = momentum_balance(r, tbm)
     k = int(np.searchsorted(r.result.time, t_trip + 0.5 * DT))
     err = (left - left[k]) - (right - right[k])
-    return err[k:], r.result.time[k:] <= r.rotation.t_end
+    return err[k:], r.result.time[k:] <= r.rest_time
 
 
 def test_start_up_under_full_load_needs_load_plus_inertia_torque_and_reaches_the_speed(tbm):
@@ -194,7 +194,7 @@ def test_emergency_stop_decelerates_at_load_torque_over_inertia_and_stops_withou
     tl = load_torque(tbm, angle[w])
     alpha = -np.polyfit(t[w], speed[w], 1)[0]
     assert alpha == pytest.approx(tl / (j1 + j2), rel=0.015)
-    t_stop = r.rotation.t_end
+    t_stop = r.rest_time
     assert t_stop == pytest.approx(0.05 + speed[0] / (tl / (j1 + j2)), rel=0.03)
     assert np.all(speed[t < t_stop - 0.01] > 0)
     held = angle[t >= t_stop]
@@ -223,7 +223,7 @@ def test_an_emergency_stop_braking_harder_than_the_drive_share_drives_the_meshes
     assert (j1 * tl - j2 * n_p * i * brake) / (j1 + j2) < 0
     s = r.summary()
     assert all(m["back_impacts"] > 0 for m in s["meshes"])
-    assert np.all(r.motor_torque[(r.result.time > 0.02) & (r.result.time <= r.rotation.t_end)] == -brake)
+    assert np.all(r.motor_torque[(r.result.time > 0.02) & (r.result.time <= r.rest_time)] == -brake)
     after_trip, before = momentum_after(r, tbm, 0.02)
     omega = 2 * math.pi * tbm.machine.operation.speed_rpm / 60
     assert np.abs(after_trip)[before].max() < MOMENTUM_TOL * (j1 + j2) * omega
@@ -270,3 +270,21 @@ def test_a_speed_event_beside_a_jam_is_refused_with_one_line(tmp_path):
     res = CliRunner().invoke(app, ["simulate", "-o", str(tmp_path / "x.nc"), "--duration", "0.2",
                                    "--event", "emergency-stop", "--event", "jam"])
     one_line_error(res, "event.emergency-stop", "not with jam")
+
+
+def test_simulate_with_a_stop_writes_the_reference_rotation(tmp_path):
+    """The dataset of ``simulate --event emergency-stop`` says what its rotations are measured from:
+    the reference's deceleration (the mean load torque over J, by hand) and the instant of rest."""
+    import json
+
+    out = tmp_path / "stop.nc"
+    res = CliRunner().invoke(app, ["simulate", "-o", str(out), "--duration", "0.45", "--dt", str(DT),
+                                   "--event", "emergency-stop:time=0.02"])
+    assert res.exit_code == 0, res.output
+    ds = tbmdyn.open_dataset(str(out))
+    ref = json.loads(ds.attrs["reference_rotation"])
+    tbm = tbmdyn.build(tbmdyn.load_machine())
+    j1, j2, i = hand_inertias(tbm)
+    mean_tl = float(make_loads(tbm.machine).mean_loads().resultants[1])
+    assert ref["acceleration_rad_s2"] == pytest.approx(-mean_tl / (j1 + j2), rel=1e-6)
+    assert 0.02 < ds.attrs["rest_time_s"] <= ref["change_end_s"] < 0.45

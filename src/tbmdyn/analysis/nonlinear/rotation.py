@@ -71,7 +71,9 @@ class ReferenceRotation:
 
     def stopped_at(self, t_stop: float) -> ReferenceRotation:
         """This reference with its change ending at ``t_stop`` at rest (an emergency stop whose
-        cutterhead stopped then)."""
+        cutterhead stopped then); unchanged when it has come to rest by itself before."""
+        if t_stop >= self.t_end:
+            return self
         return dataclasses.replace(self, w1=0.0, t_end=t_stop, accel=self.acceleration_value)
 
     def speed(self, t: np.ndarray) -> np.ndarray:

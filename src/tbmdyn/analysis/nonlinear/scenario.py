@@ -79,6 +79,9 @@ class EventResult:
     rotation: ReferenceRotation | None = None
     """With a speed event (``start-up``, ``emergency-stop``): the reference rotation the
     coordinates are measured from (docs/model.md §16); None: the steady ``Omega t``."""
+    rest_time: float | None = None
+    """An emergency stop's instant (s) at which the cutterhead came to rest (the rock holds it from
+    then); None: it did not within the run, or no stop."""
 
     def cutterhead_speed(self) -> np.ndarray:
         """The cutterhead's speed (rad/s) at the kept steps: the reference's plus ``center.rz``'s."""
@@ -175,6 +178,13 @@ class EventResult:
                  "output_filter": "none", "summary": "the kept samples",
                  "events": self.label, "backlash_m": self.backlash,
                  "event_summary": json.dumps(self.summary())}
+        if self.rotation is not None:  # rotations are measured from this reference (docs/formats.md §16)
+            rot = self.rotation
+            attrs["reference_rotation"] = json.dumps({
+                "speed_before_rad_s": rot.w0, "speed_after_rad_s": rot.w1, "change_start_s": rot.t_change,
+                "change_end_s": rot.t_end, "acceleration_rad_s2": rot.acceleration_value})
+            if self.rest_time is not None:
+                attrs["rest_time_s"] = self.rest_time
         return ResponseResult(time=res.time, dofs=tuple(self.tbm.dofs), displacement=res.displacement + self.x_s,
                               velocity=res.velocity, loads=resultants, static=self.x_s, force=None, attrs=attrs)
 
@@ -344,6 +354,7 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
     trip_step = next((min(n_steps, round(float(e.params["time"]) / dt)) for e in events
                       if e.name == "emergency-stop"), n_steps)
     i_c, r_shape = center_rotation(tbm), tbm.rigid_rotation_shape()
+    t_rest = np.inf  # an emergency stop's cutterhead at rest from then
     cursor, changed_at, repeats = 0, -1, 0
     while cursor < n_steps or not parts:
         q = max(i for i, st in enumerate(starts) if st <= cursor)
@@ -395,7 +406,7 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
                     cursor += k
                 # the reference stops there: the coordinates take over its speed
                 v0 = (np.zeros(len(tbm.dofs)) if v0 is None else v0) + r_shape * float(rotation.speed(cursor * dt))
-                rotation = rotation.stopped_at(cursor * dt)
+                rotation, t_rest = rotation.stopped_at(cursor * dt), cursor * dt
                 cutting = cutting_force(tbm, dt, system.f_static, rotation)
                 hold.start = cursor
                 phases.sort(key=lambda ph: ph.start)
@@ -437,11 +448,12 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
             t_trip = min(n_steps, round(float(e.params["time"]) / dt)) * dt
             sense = np.sign(r_shape[[tbm.dofs.index(d) for d in motor_dofs(tbm.dofs)]])
             motor[result.time >= t_trip] = -brake_torque(e) * sense
-            motor[result.time > rotation.t_end] = 0.0
+            motor[result.time > t_rest] = 0.0
     static_force = system.mesh.k_mean * system.mesh.preload
     return EventResult(tbm, events[0] if events else None, b, result, system.x_s, static_force, motor,
                        system.control.mean_torque, events, dt, output_every, shaft,
-                       0 if couplings is None else couplings.slips, rotation)
+                       0 if couplings is None else couplings.slips, rotation,
+                       None if not np.isfinite(t_rest) else float(t_rest))
 
 
 def _join(parts: list[NonlinearResult], output_every: int) -> NonlinearResult:
