@@ -284,7 +284,7 @@ def test_simulate_with_a_stop_writes_the_reference_rotation(tmp_path):
     ds = tbmdyn.open_dataset(str(out))
     ref = json.loads(ds.attrs["reference_rotation"])
     tbm = tbmdyn.build(tbmdyn.load_machine())
-    j1, j2, i = hand_inertias(tbm)
+    j1, j2, _ = hand_inertias(tbm)
     mean_tl = float(make_loads(tbm.machine).mean_loads().resultants[1])
     assert ref["acceleration_rad_s2"] == pytest.approx(-mean_tl / (j1 + j2), rel=1e-6)
     assert 0.02 < ds.attrs["rest_time_s"] <= ref["change_end_s"] < 0.45

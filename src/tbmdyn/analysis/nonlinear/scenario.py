@@ -210,8 +210,7 @@ COUPLING_CHUNK = 64
 for a change of a coupling's state (the piece is integrated again up to the step before it)."""
 
 
-def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_steps: int,
-            rotation: ReferenceRotation | None = None) -> list[Phase]:
+def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_steps: int) -> list[Phase]:
     """The phases of the run: one at step 0, and one for each change of the matrices by an event,
     sorted by start (each phase's change adds to those before it)."""
     tbm, n = system.tbm, len(system.tbm.dofs)
@@ -234,7 +233,7 @@ def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_step
         phases.append(Phase(min(n_steps, round(float(event.params["time"]) / dt)), K_b - K_now, C_b - C_now, du))
         C_now, K_now = C_b, K_b
     for event in (e for e in events if e.name == "emergency-stop"):
-        phases.extend(_stop_phases(system, event, rotation, dt, n_steps))
+        phases.extend(_stop_phases(system, event, dt, n_steps))
     slipping: set[int] = set()
     for event in (e for e in events if e.name == "gripper-slip"):
         if int(event.params["gripper"]) in slipping:
@@ -252,11 +251,11 @@ def _phases(system: TimeDomainSystem, events: Sequence[Event], dt: float, n_step
     return sorted(phases, key=lambda ph: ph.start)
 
 
-def _stop_phases(system: TimeDomainSystem, event: Event, rotation: ReferenceRotation, dt: float,
-                 n_steps: int) -> list[Phase]:
+def _stop_phases(system: TimeDomainSystem, event: Event, dt: float, n_steps: int) -> list[Phase]:
     """An emergency stop: at its time every drive's torque and speed loop leave, the brakes act
-    (``-T_b`` against each motor's rotation); at the reference's stop the brakes are released and
-    the rock holds ``center.rz`` by a spring unstressed where it is, carrying the mean load torque."""
+    (``-T_b`` against each motor's rotation); once the cutterhead is at rest (the phase's start is
+    set when the run finds it) the brakes end and the rock holds ``center.rz`` by a spring
+    unstressed where it is, carrying the mean load torque."""
     tbm, n = system.tbm, len(system.tbm.dofs)
     c = system.control
     C_b, K_b = controlled_matrices(tbm, DriveControl(c.stiffness, c.damping, c.mean_torque, ()))
@@ -337,7 +336,7 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
         raise InputError(f"dt {dt:g} s exceeds 1/20 of the mesh period at {speed.params['speed_rpm']:g} rpm",
                          key="event.start-up.speed_rpm")
 
-    phases = _phases(system, events, dt, n_steps, rotation)
+    phases = _phases(system, events, dt, n_steps)
     forced = [e for e in events if e.name in ("impact", "jam")]
     slip = [float(e.params["slip_torque"]) for e in events if e.name == "jam" and e.params.get("slip_torque")]
     couplings = SlipCouplings.of(tbm, min(slip)) if slip else None
