@@ -19,7 +19,7 @@ import tbmdyn
 from helpers import one_line_error
 from tbmdyn.analysis.forcing import generalized_load
 from tbmdyn.analysis.nonlinear.events import parse_event
-from tbmdyn.analysis.nonlinear.rotation import MESH_PHASE_TOL, ReferenceRotation
+from tbmdyn.analysis.nonlinear.rotation import MESH_PHASE_TOL, START_LOAD_FRACTION, ReferenceRotation
 from tbmdyn.analysis.nonlinear.scenario import simulate_event
 from tbmdyn.cli import app
 from tbmdyn.excitation.loads import make_loads
@@ -159,12 +159,14 @@ def test_start_up_under_full_load_needs_load_plus_inertia_torque_and_reaches_the
 
 
 def test_start_up_with_the_load_rising_with_the_speed_starts_unloaded(tbm):
-    """load=speed: at rest there is no load and no motor torque; the motor torque then follows the
+    """load=speed: at rest there is no load and no motor torque (START_LOAD_FRACTION of them) and
+    the teeth touch on their drive flank, which they keep: no flank change; the torque then follows the
     rigid drive under its loops with the load rising with the speed (DOP853) within 0.5 % of the
     balancing torque in every 0.1 s mean (seen: 0.12 %; the twist of the drive averaged out)."""
     r = simulate_event(tbm, parse_event("start-up:ramp=1"), duration=2.5, dt=DT)
-    assert abs(r.motor_torque[0]).max() < 1e-6 * r.mean_torque
-    assert abs(r.shaft_torque()[0]).max() < 1e-6 * r.mean_torque
+    assert abs(r.motor_torque[0]).max() < 2 * START_LOAD_FRACTION * r.mean_torque
+    assert abs(r.shaft_torque()[0]).max() < 2 * START_LOAD_FRACTION * r.mean_torque
+    assert r.summary()["events"] == 0 and np.all(r.result.contact == 1)
     t = r.result.time
     _, torque = rigid_loop(tbm, r.rotation, t, 0.0)
     late = t >= 0.05

@@ -31,6 +31,11 @@ MESH_PHASE_TOL = 1e-3
 """Largest error (mesh periods) of the mesh phase inside a piece of constant mesh frequency while
 the speed changes: the chord of the quadratic reference angle, ``(f_m / Omega) |a| h^2 / 8``."""
 
+START_LOAD_FRACTION = 1e-6
+"""A start-up whose load rises with the speed starts with this fraction of the load, not none: the
+teeth touch at rest with a deflection of 1e-6 of the static one (under 0.1 nm), on their drive
+flank instead of exactly on the flank boundary (where each mesh would count spurious impacts)."""
+
 SPEED_EVENTS = ("start-up", "emergency-stop")
 """The scenarios that change the speed; at most one per run, not combined with a jam or a motor trip."""
 
@@ -101,7 +106,9 @@ class ReferenceRotation:
 
     def load_scale(self, t: np.ndarray) -> np.ndarray:
         """The factor on the cutting loads (1, or ``speed / w1`` when the load follows the speed)."""
-        return self.speed(t) / self.w1 if self.load_follows else np.ones(np.shape(t))
+        if not self.load_follows:
+            return np.ones(np.shape(t))
+        return np.maximum(self.speed(t) / self.w1, START_LOAD_FRACTION)
 
     def piece_end(self, i: int, dt: float, mesh_frequency_hz: float) -> int | None:
         """The last step of the piece of constant mesh frequency that starts at step ``i`` (None:
@@ -198,5 +205,5 @@ def center_rotation(tbm: TBMModel) -> int:
     return tbm.dofs.index(dof_label("center", "rz"))
 
 
-__all__ = ["MESH_PHASE_TOL", "SPEED_EVENTS", "ReferenceRotation", "brake_torque", "center_rotation",
-           "reference_rotation", "rigid_inertia", "speed_event", "stop_deceleration"]
+__all__ = ["MESH_PHASE_TOL", "SPEED_EVENTS", "START_LOAD_FRACTION", "ReferenceRotation", "brake_torque",
+           "center_rotation", "reference_rotation", "rigid_inertia", "speed_event", "stop_deceleration"]

@@ -24,6 +24,7 @@ from tbmdyn.analysis.nonlinear.events import (
 from tbmdyn.analysis.nonlinear.machine_run import TimeDomainSystem, cutting_force, run_nonlinear
 from tbmdyn.analysis.nonlinear.result import NonlinearResult
 from tbmdyn.analysis.nonlinear.rotation import (
+    START_LOAD_FRACTION,
     ReferenceRotation,
     brake_torque,
     center_rotation,
@@ -346,8 +347,9 @@ def simulate_event(tbm: TBMModel, event: Event | Sequence[Event] | None = None, 
     parts: list[NonlinearResult] = []
     shafts: list[np.ndarray] = []
     x0 = v0 = None
-    if rotation is not None and rotation.load_follows:  # at rest without load: x = K^-1 (T_m0 u)
-        x0, v0 = -np.linalg.solve(system.K, mean_force), np.zeros(len(tbm.dofs))
+    if rotation is not None and rotation.load_follows:  # at rest, (almost) without load
+        x0 = -(1.0 - START_LOAD_FRACTION) * np.linalg.solve(system.K, mean_force)
+        v0 = np.zeros(len(tbm.dofs))
     starts = [ph.start for ph in phases]
     hold = next((ph for ph in phases if ph.anchor is not None), None)
     trip_step = next((min(n_steps, round(float(e.params["time"]) / dt)) for e in events
