@@ -172,35 +172,63 @@ def design(factor: int) -> FirDesign:
 
 
 class _StageDecimator:
-    """One stage, fed in order: ``push(rows)`` returns the output rows whose window is complete."""
+    """One stage, fed in order. Its input samples live in one preallocated buffer (grown when a
+    block does not fit, trimmed in place to what the next windows need); :meth:`region` hands
+    the producer (the caller, or the previous stage) the rows to write into, :meth:`commit` adds
+    them, and :meth:`emit` writes the output rows whose window is complete straight into the
+    consumer's rows: no concatenation and no intermediate arrays, the same sums."""
 
     def __init__(self, stage: FirStage, n_in: int):
         self.stage = stage
         self.n_out = (n_in - 1) // stage.factor + 1
-        self.buf: np.ndarray | None = None  # samples buf_start .. buf_start + len(buf) - 1
+        self.buf: np.ndarray | None = None  # samples buf_start .. buf_start + fill - 1 in buf[:fill]
+        self.fill = 0
         self._head: np.ndarray | None = None  # the first samples, until the start extension can be made
+        self._staged: np.ndarray | None = None  # rows handed out by region() before the buffer exists
         self.buf_start = -stage.half
         self.next_row = 0
 
-    def push(self, rows: np.ndarray) -> np.ndarray:
-        rows = np.asarray(rows)
+    def region(self, k: int, n: int) -> np.ndarray:
+        """``k`` writable rows of ``n`` values for the next input samples (then :meth:`commit`)."""
         if self.buf is None:
-            self._head = rows.copy() if self._head is None else np.concatenate([self._head, rows])
-            if len(self._head) <= self.stage.half:
-                return rows[:0]
-            self.buf = np.concatenate([self._extension(self._head, start=True), self._head])
-            self._head = None
-        else:
-            self.buf = np.concatenate([self.buf, rows])
-        return self._emit(final=False)
+            self._staged = np.empty((k, n))
+            return self._staged
+        need = self.fill + k
+        if need > len(self.buf):
+            grown = np.empty((max(need, 2 * len(self.buf)), n))
+            grown[: self.fill] = self.buf[: self.fill]
+            self.buf = grown
+        return self.buf[self.fill : need]
 
-    def finish(self) -> np.ndarray:
-        if self.buf is None and self._head is not None:  # a record shorter than half
-            self.buf = np.concatenate([self._extension(self._head, start=True), self._head])
+    def commit(self, k: int) -> None:
+        """The ``k`` rows of the last :meth:`region` hold the next input samples."""
+        if self.buf is not None:
+            self.fill += k
+            return
+        rows, self._staged = self._staged, None
+        self._head = rows if self._head is None else np.concatenate([self._head, rows])
+        if len(self._head) > self.stage.half:
+            self._start(self._head)
+
+    def _start(self, head: np.ndarray) -> None:
+        """The buffer from the first samples and their start extension (room for a few blocks)."""
+        h = self.stage.half
+        self.buf = np.empty((max(4 * len(head), len(head) + 2 * h + 4 * self.stage.factor), head.shape[1]))
+        self.buf[:h] = self._extension(head, start=True)
+        self.buf[h : h + len(head)] = head
+        self.fill = h + len(head)
+        self._head = None
+
+    def close(self) -> None:
+        """No more input: extend the end (a record shorter than the window: both ends held)."""
+        if self.buf is None and self._head is not None:
+            self._start(self._head)
         if self.buf is None:
-            return np.zeros((0, 0))
-        self.buf = np.concatenate([self.buf, self._extension(self.buf, start=False)])
-        return self._emit(final=True)
+            return
+        h = self.stage.half
+        tail = self._extension(self.buf[: self.fill], start=False)
+        self.region(h, self.buf.shape[1])[...] = tail
+        self.fill += h
 
     def _extension(self, x: np.ndarray, *, start: bool) -> np.ndarray:
         """``half`` samples before the start or after the end: the record reflected through its end
@@ -212,30 +240,34 @@ class _StageDecimator:
             return 2.0 * x[0] - x[h:0:-1]
         return 2.0 * x[-1] - x[-2 : -h - 2 : -1]
 
-    def _rows(self, r0: int, r1: int) -> np.ndarray:
-        """Rows ``r0 .. r1 - 1``: ``y_r = sum_l h_l x[r N - half + l]`` (:func:`fir_rows`)."""
-        N, half = self.stage.factor, self.stage.half
-        nr = r1 - r0
-        off = r0 * N - half - self.buf_start
-        seg = np.ascontiguousarray(self.buf[off : off + (nr - 1) * N + 2 * half + 1])
-        out = np.empty((nr, seg.shape[1]))
-        fir_rows(seg, self.stage.taps, N, out)
-        return out
+    def ready(self) -> int:
+        """How many output rows have their whole window in the buffer."""
+        if self.buf is None:
+            return 0
+        end = self.buf_start + self.fill  # first sample not in the buffer
+        last = min((end - 1 - self.stage.half) // self.stage.factor, self.n_out - 1)
+        return max(0, last + 1 - self.next_row)
 
-    def _emit(self, final: bool) -> np.ndarray:
+    def emit(self, out: np.ndarray) -> None:
+        """Rows ``next_row ..`` into ``out`` (``len(out)`` of them, at most :meth:`ready`):
+        ``y_r = sum_l h_l x[r N - half + l]`` (:func:`fir_rows`)."""
         N, half = self.stage.factor, self.stage.half
-        end = self.buf_start + len(self.buf)  # first sample not in the buffer
-        last = min((end - 1 - half) // N, self.n_out - 1)  # last row whose window ends inside the buffer
-        out = self.buf[:0]
-        if last >= self.next_row:
-            out = self._rows(self.next_row, last + 1)
-            self.next_row = last + 1
-        if not final:  # keep what the next rows' windows need
-            drop = self.next_row * N - half - self.buf_start
-            if drop > 0:
-                self.buf = self.buf[drop:]
-                self.buf_start += drop
-        return out
+        nr = len(out)
+        if nr:
+            off = self.next_row * N - half - self.buf_start
+            fir_rows(self.buf[off : off + (nr - 1) * N + 2 * half + 1], self.stage.taps, N, out)
+            self.next_row += nr
+
+    def trim(self) -> None:
+        """Keep only what the next rows' windows need (moved to the front of the buffer)."""
+        drop = self.next_row * self.stage.factor - self.stage.half - self.buf_start
+        if self.buf is None or drop <= 0:
+            return
+        keep = max(0, self.fill - drop)
+        if keep:
+            self.buf[:keep] = self.buf[self.fill - keep : self.fill].copy()
+        self.fill = keep
+        self.buf_start += drop
 
 
 class FirDecimator:
@@ -253,24 +285,29 @@ class FirDecimator:
         self.next_row = 0
 
     def push(self, rows: np.ndarray) -> None:
-        for st in self.stages:
-            rows = st.push(rows)
-            if not len(rows):
-                return
-        self._write(rows)
+        rows = np.asarray(rows)
+        first = self.stages[0]
+        first.region(len(rows), rows.shape[1])[...] = rows
+        first.commit(len(rows))
+        self._flow(final=False)
 
     def finish(self) -> None:
-        rows = None
-        for st in self.stages:
-            if rows is not None and len(rows):
-                more = st.push(rows)
-                tail = st.finish()
-                rows = more if not len(tail) else (tail if not len(more) else np.concatenate([more, tail]))
-            else:
-                rows = st.finish()
-        if rows is not None and len(rows):
-            self._write(rows)
+        self._flow(final=True)
 
-    def _write(self, rows: np.ndarray) -> None:
-        self.out[self.next_row : self.next_row + len(rows)] = rows
-        self.next_row += len(rows)
+    def _flow(self, *, final: bool) -> None:
+        """Each stage's complete rows into the next stage (the last: into ``out``), in order."""
+        n = self.out.shape[1]
+        for i, st in enumerate(self.stages):
+            if final:
+                st.close()
+            k = st.ready()
+            if k:
+                if i + 1 < len(self.stages):
+                    nxt = self.stages[i + 1]
+                    st.emit(nxt.region(k, n))
+                    nxt.commit(k)
+                else:
+                    st.emit(self.out[self.next_row : self.next_row + k])
+                    self.next_row += k
+            if not final:
+                st.trim()
