@@ -311,3 +311,60 @@ class FirDecimator:
                     self.next_row += k
             if not final:
                 st.trim()
+
+
+def _push_block(decimators: list[list[FirDecimator]], buffers: list[np.ndarray], rows: int) -> None:
+    for b, decs in enumerate(decimators):
+        for dec, buf in zip(decs, buffers, strict=False):
+            dec.push(buf[b, :rows])
+
+
+class DecimationPipeline:
+    """The kernel's full-rate blocks filtered in a worker thread while the kernel integrates the next.
+
+    ``decimators[b]`` are system ``b``'s decimators (displacement, velocity[, acceleration]) fed
+    from ``buffers`` ``(B, rows, n)`` in that order. Two sets of buffers take turns: the kernel
+    writes one (:meth:`buffers`) while the worker filters the other (the numba kernels of both
+    release the interpreter lock, so they run on two cores). The blocks reach the decimators in
+    the order they were written, so the output is that of filtering in line. Without decimators
+    it is one set of buffers and nothing runs in the background.
+    """
+
+    def __init__(self, decimators: list[list[FirDecimator]], buffers: list[np.ndarray]):
+        self.decimators = decimators
+        self._sets = [buffers, [np.empty_like(a) for a in buffers]] if decimators else [buffers]
+        self._pending: list = [None] * len(self._sets)
+        self._turn = 0
+        self._pool = None
+        if decimators:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tbmdyn-fir")
+
+    def buffers(self) -> list[np.ndarray]:
+        """The buffers the kernel writes next (their previous block is filtered by then)."""
+        job, self._pending[self._turn] = self._pending[self._turn], None
+        if job is not None:
+            job.result()
+        return self._sets[self._turn]
+
+    def submit(self, rows: int) -> None:
+        """The first ``rows`` rows of the buffers of :meth:`buffers` are written: filter them."""
+        if self._pool is None:
+            return
+        self._pending[self._turn] = self._pool.submit(_push_block, self.decimators, self._sets[self._turn], rows)
+        self._turn = (self._turn + 1) % len(self._sets)
+
+    def drain(self) -> None:
+        """Wait until every submitted block is filtered (re-raises a failure of the worker)."""
+        for k in range(len(self._sets)):
+            job = self._pending[(self._turn + k) % len(self._sets)]  # oldest first
+            self._pending[(self._turn + k) % len(self._sets)] = None
+            if job is not None:
+                job.result()
+
+    def close(self) -> None:
+        """Stop the worker after its last block (also on an error: nothing writes afterwards)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None

@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from tbmdyn.analysis.newmark.decimate import FirDecimator, design
+from tbmdyn.analysis.newmark.decimate import DecimationPipeline, FirDecimator, design
 from tbmdyn.analysis.newmark.exponential import ExponentialCache, event_capacity, exponential_chunk
 from tbmdyn.analysis.newmark.kernels import newmark_chunk
 from tbmdyn.analysis.newmark.links import LinkProbe, LinkRecorder, thin_rows
@@ -127,6 +127,7 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         full[2] = np.empty((B, 0, n))
     decimators = [] if fir is None else [
         [FirDecimator(fir, n_steps, out[b]) for out in (out_x, out_v, out_a) if out.shape[1]] for b in range(B)]
+    pipeline = DecimationPipeline(decimators, full)  # the FIR of a block beside the kernel's next block
 
     def fail(b: int, step: int, stages: list[list[np.ndarray]]) -> NonFiniteResponse:
         """The exception for a non-finite state of system ``b`` at ``step`` (its state: ``step - 1``)."""
@@ -165,64 +166,67 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         bad = np.empty(2 * n)
         ev = [np.empty(event_capacity(m.mesh, dt)) for m in models]
 
-    while True:
-        k_first = 1 if i_start == 0 else 0
-        slots, kstep, nsw, te = packed.terms(terms)
-        if not exact:
-            kinv_t, fstate, kstate, ug, gug = packed.states()
-        failed = np.full(B, -1, np.int64)
-        p = packed
-        rows = F.shape[1]
-        for k_lo in range(k_first, rows, sub):
-            k_hi = min(rows, k_lo + sub)
-            if exact:
-                for b, m in enumerate(models):
-                    if failed[b] < 0:
-                        _exponential_rows(m, b, Z[b], A[b], fprev[b], F[b if F.shape[0] > 1 else 0], k_lo, k_hi,
-                                          i_start, t0, dt, slots[b], output_every, out_x[b], out_v[b], out_a[b],
-                                          store_acceleration, stats[b], write_full, [buf[b] for buf in full],
-                                          bad, ev[b], failed)
-            else:
-                newmark_chunk(X, V, A, F, k_lo, i_start, slots, kinv_t, fstate, te, p.use_te, p.gvec, p.n_mesh,
-                               p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense,
-                               p.c_rows, p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v,
-                               out_a, store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug,
-                               p.minv_g, p.preload, kprev, eprev, k_hi, write_full, k_lo, *full, stats)
-            if np.any(failed >= 0):
+    try:
+        while True:
+            k_first = 1 if i_start == 0 else 0
+            slots, kstep, nsw, te = packed.terms(terms)
+            if not exact:
+                kinv_t, fstate, kstate, ug, gug = packed.states()
+            failed = np.full(B, -1, np.int64)
+            p = packed
+            rows = F.shape[1]
+            for k_lo in range(k_first, rows, sub):
+                k_hi = min(rows, k_lo + sub)
+                full = pipeline.buffers()
+                if exact:
+                    for b, m in enumerate(models):
+                        if failed[b] < 0:
+                            _exponential_rows(m, b, Z[b], A[b], fprev[b], F[b if F.shape[0] > 1 else 0], k_lo, k_hi,
+                                              i_start, t0, dt, slots[b], output_every, out_x[b], out_v[b], out_a[b],
+                                              store_acceleration, stats[b], write_full, [buf[b] for buf in full],
+                                              bad, ev[b], failed)
+                else:
+                    newmark_chunk(X, V, A, F, k_lo, i_start, slots, kinv_t, fstate, te, p.use_te, p.gvec, p.n_mesh,
+                                   p.m_diag, p.m_off, p.m_ptr, p.m_idx, p.m_val, p.c_diag, p.c_dense, p.use_c_dense,
+                                   p.c_rows, p.c_ptr, p.c_idx, p.c_val, *co, dt, gamma, output_every, out_x, out_v,
+                                   out_a, store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug,
+                                   p.minv_g, p.preload, kprev, eprev, k_hi, write_full, k_lo, *full, stats)
+                if np.any(failed >= 0):
+                    break
+                pipeline.submit(k_hi - k_lo)
+                if write_full and fir is None:  # thin the full block into the kept rows
+                    for b in range(B):
+                        for out, buf in zip((out_x, out_v, out_a), full, strict=True):
+                            if out.shape[1] and buf.shape[1]:
+                                thin_rows(out[b], i_start + k_lo, buf[b, : k_hi - k_lo], output_every)
+                    thinned[0] = (i_start + k_hi - 1) // output_every + 1
+                for b, rec in enumerate(recorders):
+                    if rec is not None:
+                        te_b = terms[b][3]
+                        src = (full[0][b, : k_hi - k_lo], full[1][b, : k_hi - k_lo]) if write_full else (
+                            out_x[b, i_start + k_lo : i_start + k_hi], out_v[b, i_start + k_lo : i_start + k_hi])
+                        rec.push(i_start + k_lo, *src, terms[b][1][k_lo:k_hi],
+                                 te_b[k_lo:k_hi] if models[b].use_te else None)
+            if np.any(failed >= 0):  # the earliest failure (lowest system index on a tie)
+                pipeline.drain()  # the rows filtered so far are the partial result's
+                b = int(np.argmin(np.where(failed >= 0, failed, np.iinfo(np.int64).max)))
+                k = int(failed[b])
+                slots_b, _, _, te_b = terms[b]
+                if exact:
+                    raise fail(b, i_start + k, [[bad[:n], bad[n:]]])
+                raise fail(b, i_start + k, models[b].replay(
+                    X[b], V[b], A[b], F[b if F.shape[0] > 1 else 0, k], int(slots_b[k]),
+                    te_b[k] if models[b].use_te else te_b, co, dt, gamma))
+            if on_chunk is not None and i_stop > 1:
+                on_chunk(i_stop - 1, n_steps)
+            if i_stop > n_steps:
                 break
-            for b, decs in enumerate(decimators):
-                for dec, buf in zip(decs, full, strict=False):
-                    dec.push(buf[b, : k_hi - k_lo])
-            if write_full and fir is None:  # thin the full block into the kept rows
-                for b in range(B):
-                    for out, buf in zip((out_x, out_v, out_a), full, strict=True):
-                        if out.shape[1] and buf.shape[1]:
-                            thin_rows(out[b], i_start + k_lo, buf[b, : k_hi - k_lo], output_every)
-                thinned[0] = (i_start + k_hi - 1) // output_every + 1
-            for b, rec in enumerate(recorders):
-                if rec is not None:
-                    te_b = terms[b][3]
-                    src = (full[0][b, : k_hi - k_lo], full[1][b, : k_hi - k_lo]) if write_full else (
-                        out_x[b, i_start + k_lo : i_start + k_hi], out_v[b, i_start + k_lo : i_start + k_hi])
-                    rec.push(i_start + k_lo, *src, terms[b][1][k_lo:k_hi],
-                             te_b[k_lo:k_hi] if models[b].use_te else None)
-        if np.any(failed >= 0):  # the earliest failure (lowest system index on a tie)
-            b = int(np.argmin(np.where(failed >= 0, failed, np.iinfo(np.int64).max)))
-            k = int(failed[b])
-            slots_b, _, _, te_b = terms[b]
-            if exact:
-                raise fail(b, i_start + k, [[bad[:n], bad[n:]]])
-            raise fail(b, i_start + k, models[b].replay(
-                X[b], V[b], A[b], F[b if F.shape[0] > 1 else 0, k], int(slots_b[k]),
-                te_b[k] if models[b].use_te else te_b, co, dt, gamma))
-        if on_chunk is not None and i_stop > 1:
-            on_chunk(i_stop - 1, n_steps)
-        if i_stop > n_steps:
-            break
-        i_start, i_stop = i_stop, min(i_stop + chunk_steps, n_steps + 1)
-        F = force_rows(i_start, i_stop)
-        terms = chunk_terms(i_start, i_stop)
-
+            i_start, i_stop = i_stop, min(i_stop + chunk_steps, n_steps + 1)
+            F = force_rows(i_start, i_stop)
+            terms = chunk_terms(i_start, i_stop)
+        pipeline.drain()
+    finally:
+        pipeline.close()
     if exact:  # the mesh stiffness of the last state (the exact scheme has no step average)
         for b, m in enumerate(models):
             kprev[b, : m.n_mesh] = m.cache.kstate[int(terms[b][0][-1]), : m.n_mesh]
