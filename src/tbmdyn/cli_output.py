@@ -98,6 +98,7 @@ def print_modal(report, n: int) -> None:
 
 
 def print_summary(table, result, output: Path) -> None:
+    """The per-body table of ``simulate`` (a :class:`~tbmdyn.analysis.response_data.SummaryTable`)."""
     from rich.table import Table
 
     console = make_console()
@@ -105,9 +106,9 @@ def print_summary(table, result, output: Path) -> None:
                  f"(seed {result.attrs['seed']}; mm, mrad)")
     for col in ("body", "component", "mean", "RMS", "p-p", "max |x|", "unit"):
         view.add_column(col, justify="left" if col in ("body", "component", "unit") else "right")
-    for (body, comp), row in table.iterrows():
-        view.add_row(body, comp, f"{row['mean']:.4g}", f"{row.rms:.4g}", f"{row.p2p:.4g}",
-                     f"{row.max_abs:.4g}", row.unit)
+    for body, comp, row, unit in table.rows():
+        view.add_row(body, comp, f"{row['mean']:.4g}", f"{row['rms']:.4g}", f"{row['p2p']:.4g}",
+                     f"{row['max_abs']:.4g}", unit)
     console.print(view)
     console.print(f"wrote {output}: {len(result.time)} samples of {len(result.dofs)} DOFs")
 

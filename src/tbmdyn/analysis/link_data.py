@@ -5,15 +5,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from tbmdyn.analysis.newmark import BlockStats
 from tbmdyn.analysis.newmark.links import LinkProbe
 from tbmdyn.errors import InputError
 from tbmdyn.model.link_loads import LinkLoads, tbm_link_loads
 from tbmdyn.model.tbm import TBMModel
+
+if TYPE_CHECKING:  # pandas is imported where a frame is made (not in a plain `tbmdyn simulate`)
+    import pandas as pd
 
 __all__ = ["LinkHistory", "link_probe", "select_link_loads"]
 
@@ -62,11 +65,15 @@ class LinkHistory:
 
     def frame(self, time: np.ndarray) -> pd.DataFrame:
         """The loads over ``time`` (s), one column each (N, N*m)."""
+        import pandas as pd
+
         return pd.DataFrame(self.forces, index=pd.Index(time, name="time_s"), columns=list(self.names))
 
     def summary(self, start: int = 0) -> pd.DataFrame:
         """Per load: mean, RMS about the mean, min, max (N or N*m) of every step from output row
         ``start`` on (full rate); from the output rows when no statistics were kept."""
+        import pandas as pd
+
         if self.stats is None:
             f = self.forces[start:]
             mean, rms, lo, hi = f.mean(axis=0), f.std(axis=0), f.min(axis=0), f.max(axis=0)

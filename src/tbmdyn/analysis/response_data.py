@@ -1,5 +1,9 @@
 """The result of a time response: time histories of every DOF, the loads behind them, their
-summaries, spectra, figures and files (docs/formats.md, the simulate dataset)."""
+summaries, spectra, figures and files (docs/formats.md, the simulate dataset).
+
+pandas is imported where a frame is made: ``tbmdyn simulate`` prints its summary from
+:class:`SummaryTable` (plain arrays) and never loads it.
+"""
 
 from __future__ import annotations
 
@@ -10,13 +14,13 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from tbmdyn.analysis.link_data import LinkHistory
 from tbmdyn.analysis.newmark import BlockStats
 from tbmdyn.errors import InputError
 
 if TYPE_CHECKING:
+    import pandas as pd
     from matplotlib.figure import Figure
 
 from tbmdyn.display import ResultDisplay, fmt
@@ -30,11 +34,54 @@ from tbmdyn.model.labels import (
     si_unit,
 )
 
-__all__ = ["IN_MEMORY_NETCDF_BYTES", "ResponseResult"]
+__all__ = ["IN_MEMORY_NETCDF_BYTES", "ResponseResult", "SummaryTable"]
 
 IN_MEMORY_NETCDF_BYTES = 256 * 1024**2
 """A NetCDF file up to this size is built in memory and written in one go (a full disk is then a
 clean error, never a crash inside HDF5); larger ones are written by HDF5 after a free-space check."""
+
+STAT_COLUMNS = ("mean", "rms", "p2p", "max_abs")
+"""The columns of a displacement summary: mean, RMS about the mean, peak-to-peak, max |x|."""
+
+
+@dataclass(frozen=True)
+class SummaryTable:
+    """A per-body summary as plain arrays (what :meth:`ResponseResult.body_summary` shows as a frame).
+
+    ``labels`` are ``BODY.COMPONENT`` (``center.z``, ``pinion3.radial``), ``columns`` the
+    :data:`STAT_COLUMNS` arrays in the row order of ``labels``, ``units`` each row's unit
+    (m, rad; mm, mrad with ``units="display"``).
+
+    Examples
+    --------
+    >>> import tbmdyn
+    >>> table = tbmdyn.simulate(tbmdyn.load_machine(), duration=0.2).body_summary_table(units="display")
+    >>> body, component, values, unit = next(table.rows())
+    >>> body, component, unit, sorted(values)
+    ('split1', 'tau', 'mm', ['max_abs', 'mean', 'p2p', 'rms'])
+    """
+
+    labels: tuple[str, ...]
+    columns: dict[str, np.ndarray]
+    units: tuple[str, ...]
+
+    def rows(self):
+        """``(body, component, {column: value}, unit)`` per row, in order."""
+        for i, label in enumerate(self.labels):
+            body, component = parse_label(label)
+            yield body, component, {c: float(self.columns[c][i]) for c in STAT_COLUMNS}, self.units[i]
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The frame of :meth:`ResponseResult.body_summary`: index (body, component), the
+        :data:`STAT_COLUMNS` and ``unit``."""
+        import pandas as pd
+
+        frame = pd.DataFrame({c: self.columns[c] for c in STAT_COLUMNS})
+        frame["unit"] = list(self.units)
+        parts = [parse_label(lb) for lb in self.labels]
+        frame.index = pd.MultiIndex.from_arrays([[b for b, _ in parts], [c for _, c in parts]],
+                                                names=["body", "component"])
+        return frame
 
 
 @dataclass(repr=False)
@@ -108,6 +155,8 @@ class ResponseResult(ResultDisplay):
 
     def select(self, labels: str | Sequence[str]) -> pd.DataFrame:
         """Displacement time histories of ``labels`` (a label, a list, or a body name)."""
+        import pandas as pd
+
         if isinstance(labels, str):
             labels = [labels] if labels in self.dofs else dofs_of(labels, self.dofs)
         cols = [self.index(lb) for lb in labels]
@@ -116,6 +165,8 @@ class ResponseResult(ResultDisplay):
 
     def loads_frame(self) -> pd.DataFrame:
         """The cutting loads F_L, T_L, M_X, M_Y, F_X, F_Y (N, N*m) over time (s)."""
+        import pandas as pd
+
         return pd.DataFrame(self.loads, index=pd.Index(self.time, name="time_s"), columns=list(LOAD_NAMES))
 
     def summary(self, transient: float | None = None) -> pd.DataFrame:
@@ -125,14 +176,18 @@ class ResponseResult(ResultDisplay):
         accumulates, docs/model.md §9), not from the kept output samples; a result without them
         (e.g. read back from a file) uses the samples.
         """
+        import pandas as pd
+
+        return pd.DataFrame(self._summary_columns(transient), index=pd.Index(list(self.dofs), name="dof"))
+
+    def _summary_columns(self, transient: float | None) -> dict[str, np.ndarray]:
+        """:meth:`summary`'s columns as arrays."""
         window = self.window(transient)
         if self.block_stats is None:
-            return _stats(self.displacement[window], list(self.dofs))
+            return _stat_columns(self.displacement[window])
         _, mean, rms, lo, hi = self.block_stats.window(window.start)
         lo, hi = self.static + lo, self.static + hi
-        return pd.DataFrame({"mean": self.static + mean, "rms": rms, "p2p": hi - lo,
-                             "max_abs": np.maximum(np.abs(lo), np.abs(hi))},
-                            index=pd.Index(list(self.dofs), name="dof"))
+        return {"mean": self.static + mean, "rms": rms, "p2p": hi - lo, "max_abs": np.maximum(np.abs(lo), np.abs(hi))}
 
     def body_summary(self, transient: float | None = None, *, units: str = "SI") -> pd.DataFrame:
         """Per body and component, with the radial magnitude of each body that has radial DOFs
@@ -157,31 +212,34 @@ class ResponseResult(ResultDisplay):
         >>> bool(abs(shown.loc[("center", "z"), "rms"] - 1e3 * si.loc[("center", "z"), "rms"]) < 1e-12)
         True
         """
+        return self.body_summary_table(transient, units=units).to_pandas()
+
+    def body_summary_table(self, transient: float | None = None, *, units: str = "SI") -> SummaryTable:
+        """:meth:`body_summary` as a :class:`SummaryTable` of plain arrays (no pandas): the same
+        rows, numbers and units."""
         if units not in ("SI", "display"):
             raise InputError(f"must be 'SI' or 'display', got {units!r}", key="units")
         x = self.displacement[self.window(transient)]
-        cols, labels = [], []
+        cols, labels = [], list(self.dofs)
         for body, idx in _radial_columns(self.dofs).items():
             cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
             labels.append(f"{body}.radial")
-        radial = _stats(np.hstack(cols), labels) if cols else None
-        frame = pd.concat([self.summary(transient), radial]) if radial is not None else self.summary(transient)
-        labels = list(frame.index)
+        columns = self._summary_columns(transient)
+        if cols:
+            radial = _stat_columns(np.hstack(cols))
+            columns = {c: np.concatenate([columns[c], radial[c]]) for c in STAT_COLUMNS}
         if units == "display":
             scales, names = zip(*(display_unit(lb) for lb in labels), strict=True)
-            frame = frame.mul(np.array(scales), axis=0)
+            columns = {c: columns[c] * np.array(scales) for c in STAT_COLUMNS}
         else:
             names = tuple(si_unit(lb) for lb in labels)
-        frame["unit"] = list(names)
-        parts = [parse_label(lb) for lb in labels]
-        frame.index = pd.MultiIndex.from_arrays([[b for b, _ in parts], [c for _, c in parts]],
-                                                names=["body", "component"])
-        return frame
+        return SummaryTable(tuple(labels), columns, tuple(names))
 
     def spectrum(self, label: str, transient: float | None = None, nperseg: int | None = None
                  ) -> pd.Series:
         """Welch power spectral density of a DOF's displacement over frequency (Hz): m^2/Hz for a
         translation, rad^2/Hz for a rotation (:func:`tbmdyn.model.labels.si_unit` of the label)."""
+        import pandas as pd
         from scipy.signal import welch
 
         x = self.displacement[self.window(transient), self.index(label)]
@@ -192,6 +250,8 @@ class ResponseResult(ResultDisplay):
 
     def spectra_frame(self, transient: float | None = None) -> pd.DataFrame:
         """:meth:`spectrum` of every DOF: columns the DOF labels, index the frequency (Hz)."""
+        import pandas as pd
+
         spectra = [self.spectrum(label, transient) for label in self.dofs]
         return pd.DataFrame({s.name: s.to_numpy() for s in spectra}, index=spectra[0].index)
 
@@ -325,11 +385,11 @@ class ResponseResult(ResultDisplay):
         return int(len(self.time) * (len(self.dofs) * arrays + n_links + len(LOAD_NAMES) + 1) * 8 + 64 * 1024)
 
 
-def _stats(x: np.ndarray, labels: list[str]) -> pd.DataFrame:
+def _stat_columns(x: np.ndarray) -> dict[str, np.ndarray]:
+    """Mean, RMS about the mean, peak-to-peak and max |x| of each column of the samples ``x``."""
     mean = x.mean(axis=0)
-    return pd.DataFrame({"mean": mean, "rms": np.sqrt(((x - mean) ** 2).mean(axis=0)),
-                         "p2p": x.max(axis=0) - x.min(axis=0), "max_abs": np.abs(x).max(axis=0)},
-                        index=pd.Index(labels, name="dof"))
+    return {"mean": mean, "rms": np.sqrt(((x - mean) ** 2).mean(axis=0)),
+            "p2p": x.max(axis=0) - x.min(axis=0), "max_abs": np.abs(x).max(axis=0)}
 
 
 def _radial_columns(dofs: Sequence[str]) -> dict[str, list[int]]:

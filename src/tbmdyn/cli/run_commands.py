@@ -121,16 +121,14 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
                               save_forces=save_forces, force_dt=force_dt, on_progress=advance,
                               save_links=patterns, save_accelerations=save_accelerations)
     result.to_netcdf(output, precision="double" if double else "single", legacy=legacy_variables)
-    table = result.body_summary(transient, units="display")  # the printed table: mm, mrad
+    table = result.body_summary_table(transient, units="display")  # the printed table: mm, mrad
     if summary_json is not None:  # the file: SI, each row's unit named
         from tbmdyn.files import write_text_atomic
 
-        si = result.body_summary(transient)
+        si = result.body_summary_table(transient)
         doc = {"seed": result.attrs["seed"], "transient_s": transient if transient is not None
                else result.default_transient(), "units": "SI",
-               "rows": [{"body": b, "component": c, **{k: (v if isinstance(v, str) else float(v))
-                                                       for k, v in row.items()}}
-                        for (b, c), row in si.iterrows()]}
+               "rows": [{"body": b, "component": c, **values, "unit": unit} for b, c, values, unit in si.rows()]}
         if result.links is not None:
             links = result.link_summary(transient)
             doc["links"] = [{"link": name, **{k: (v if isinstance(v, str) else float(v)) for k, v in row.items()}}
@@ -151,10 +149,10 @@ def _refuse_with_events(**given: object) -> None:
 
 def _realisations(seeds: int | None, seed_list: str | None, seed: int | None, machine_seed: int) -> list[int] | None:
     """The seeds of ``--seeds N`` / ``--seed-list A,B,..`` (None: one run), checked."""
-    from tbmdyn.analysis.ensemble import realisation_seeds
-
     if seeds is None and seed_list is None:
         return None
+    from tbmdyn.analysis.ensemble import realisation_seeds  # (pandas: not for a single run)
+
     if seeds is not None and seed_list is not None:
         raise InputError("give either --seeds N or --seed-list, not both", key="seed_list")
     if seed_list is None:

@@ -44,13 +44,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from tbmdyn.errors import InputError
 from tbmdyn.excitation.csvtable import read_csv_table
 from tbmdyn.machine.schema import MAX_CUTTERS, Cutterhead, Cutters
+
+if TYPE_CHECKING:  # imported by to_frame: a time response does not load pandas
+    import pandas as pd
 
 KINDS = ("center", "face", "gauge")
 
@@ -96,6 +99,8 @@ class CutterLayout:
 
     def to_frame(self) -> pd.DataFrame:
         """One row per cutter: radius_m, phase_deg, tilt_deg, kind, body (at t = 0)."""
+        import pandas as pd
+
         return pd.DataFrame({
             "radius_m": self.radius,
             "phase_deg": np.degrees(self.phase),
