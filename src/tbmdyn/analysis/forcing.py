@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
+from numba import njit
 
 from tbmdyn.model.labels import CENTER_DOFS, SPLIT_DOFS, dof_label
 from tbmdyn.model.tbm import TBMModel
@@ -35,3 +36,34 @@ def generalized_load(tbm: TBMModel, loads: BodyLoadsLike, out: np.ndarray | None
         splits = np.asarray(loads.splits).reshape(nt, *si.shape)
         f[:, si.reshape(-1)] = splits.reshape(nt, -1)
     return f
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _place_rows(center, splits, ci, si, add, sub, out):  # pragma: no cover - compiled
+    """``out[i] = (loads of step i on their DOFs, 0 elsewhere) + add - sub``, row by row."""
+    n = out.shape[1]
+    for i in range(out.shape[0]):
+        row = out[i]
+        for j in range(n):
+            row[j] = 0.0
+        for k in range(ci.shape[0]):
+            row[ci[k]] = center[i, k]
+        for q in range(si.shape[0]):
+            for d in range(si.shape[1]):
+                row[si[q, d]] = splits[i, q, d]
+        for j in range(n):
+            row[j] = (row[j] + add[j]) - sub[j]
+
+
+def generalized_rows(tbm: TBMModel, loads: BodyLoadsLike, add: np.ndarray, sub: np.ndarray) -> np.ndarray:
+    """``generalized_load(tbm, loads) + add - sub`` (``add``, ``sub``: (n,) constant terms) in one
+    pass over the rows, with the same operations in the same order (the same numbers, bitwise):
+    the force rows the integrator takes, e.g. plus the motors' mean torque, less the static load."""
+    center = np.ascontiguousarray(np.atleast_2d(loads.center), dtype=np.float64)
+    nt = center.shape[0]
+    ci, si = load_indices(tbm)
+    splits = np.ascontiguousarray(np.asarray(loads.splits, dtype=np.float64).reshape(nt, *si.shape))
+    out = np.empty((nt, len(tbm.dofs)))
+    _place_rows(center, splits, ci.astype(np.int64), si.astype(np.int64),
+                np.ascontiguousarray(add, dtype=np.float64), np.ascontiguousarray(sub, dtype=np.float64), out)
+    return out

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tbmdyn.analysis.forcing import generalized_load
+from tbmdyn.analysis.forcing import generalized_load, generalized_rows
 from tbmdyn.analysis.link_data import LinkHistory, link_probe, select_link_loads
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch, integrate_seeds
 from tbmdyn.analysis.response_data import ResponseResult
@@ -401,11 +401,14 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
     def force(i_start: int, i_stop: int) -> np.ndarray:
         t = np.arange(i_start, i_stop) * dt
         bl = loads.body_loads(t)
+        keep_loads[-(-i_start // output_every):(i_stop - 1) // output_every + 1] = bl.resultants[
+            (-i_start) % output_every::output_every]  # the rows of the kept steps
+        if shared and keep_force is None:  # the common case: one pass, the same numbers
+            return generalized_rows(tbms[0], bl, runs[0].motor_u, runs[0].f_static)
         g = generalized_load(tbms[0], bl)
         rows = np.arange(i_start, i_stop)
         kept = rows % output_every == 0
         out_rows = rows[kept] // output_every
-        keep_loads[out_rows] = bl.resultants[kept]
         if shared:
             g += runs[0].motor_u
             rows_of = [g] * len(runs)

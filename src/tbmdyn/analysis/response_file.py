@@ -232,7 +232,8 @@ def write_netcdf(result, target, *, precision: str = "single", legacy: bool = Fa
     n_time, labels = len(result.time), list(result.dofs)
     rows = max(1, min(n_time, CHUNK_ROWS))
     strings = h5py.string_dtype()
-    with h5netcdf.File(target, "w") as f:
+    workers = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+    with h5netcdf.File(target, "w") as f, ThreadPoolExecutor(max_workers=workers) as pool:
         f.dimensions = {"time": n_time, "dof": len(labels), "load": len(LOAD_NAMES)}
         coordinates = [("time", np.asarray(result.time, dtype=np.float64)),
                        ("dof", labels), ("body", [body_of(lb) for lb in labels]),
@@ -254,19 +255,19 @@ def write_netcdf(result, target, *, precision: str = "single", legacy: bool = Fa
                 continue
             values, mask = cols
             _write_masked(f, var.name, var.dims, values, mask, dtype if var.compress else np.float64,
-                          rows if var.compress else None, _attrs(var))
+                          rows if var.compress else None, _attrs(var), pool)
         if legacy:
             for name, source, dims, units in LEGACY_VARIABLES:
                 values = getattr(result, source)
                 if values is not None:
                     _write_masked(f, name, dims, np.asarray(values), None, np.float64,
-                                  rows if len(dims) == 2 else None, {"units": units, "comment": "deprecated"})
+                                  rows if len(dims) == 2 else None, {"units": units, "comment": "deprecated"}, pool)
         for key, value in global_attrs(result).items():
             f.attrs[key] = value
 
 
 def _write_masked(f, name: str, dims: tuple[str, ...], values: np.ndarray, mask: np.ndarray | None, dtype,
-                  rows: int | None, attrs: dict[str, str]) -> None:
+                  rows: int | None, attrs: dict[str, str], pool: ThreadPoolExecutor) -> None:
     """One variable; the columns outside ``mask`` are never written (missing, no storage)."""
     kw: dict[str, Any] = {}
     if rows is not None and len(dims) == 2:
@@ -274,13 +275,13 @@ def _write_masked(f, name: str, dims: tuple[str, ...], values: np.ndarray, mask:
     v = f.create_variable(name, dims, dtype=dtype, fillvalue=dtype(np.nan), **kw)
     cols = np.arange(values.shape[-1]) if mask is None else np.flatnonzero(mask)
     if kw:
-        _write_chunks(v._h5ds, values, cols, dtype, rows)
+        _write_chunks(v._h5ds, values, cols, dtype, rows, pool)
+    elif len(dims) == 1:
+        if len(cols):  # the defined elements in one selection (the others keep the fill value)
+            v._h5ds[cols.tolist()] = np.asarray(values, dtype=dtype)[cols]
     else:
         for j in cols:
-            if len(dims) == 2:
-                v[:, j] = values[:, j].astype(dtype)
-            else:
-                v[j] = dtype(values[j])
+            v[:, j] = values[:, j].astype(dtype)
     v.attrs.update(attrs)
 
 
@@ -289,28 +290,45 @@ def _encode(part: np.ndarray) -> bytes:
     return zlib.compress(part.view(np.uint8).reshape(-1, part.itemsize).T.tobytes(), COMPRESSION["compression_opts"])
 
 
-def _write_chunks(dataset, values: np.ndarray, cols: np.ndarray, dtype, rows: int) -> None:
+COLUMN_BATCH = 8
+"""Columns converted and compressed together (memory stays bounded: two batches at a time)."""
+
+
+def _columns_of(values: np.ndarray, cols: np.ndarray, dtype) -> np.ndarray:
+    """``values[:, cols]`` in ``dtype`` as contiguous columns ``(len(cols), n)``, converted by
+    blocks of rows (a strided column read per column is several times slower)."""
+    out = np.empty((len(cols), values.shape[0]), dtype)
+    for r0 in range(0, values.shape[0], 4096):
+        out[:, r0:r0 + 4096] = values[r0:r0 + 4096, cols].T
+    return out
+
+
+def _write_chunks(dataset, values: np.ndarray, cols: np.ndarray, dtype, rows: int, pool: ThreadPoolExecutor) -> None:
     """Columns ``cols`` of ``values`` into the chunked, compressed ``dataset`` (chunks of ``rows``
-    samples of one column): each chunk shuffled and deflated here, several at once in threads
-    (zlib releases the interpreter lock), and stored as it is (``write_direct_chunk``): the chunks
-    HDF5 would have written, the last one padded with the fill value as HDF5 pads it."""
+    samples of one column): each chunk shuffled and deflated here, several at once in the threads
+    of ``pool`` (zlib releases the interpreter lock; the next batch of columns is compressed while
+    this one is stored), and stored as it is (``write_direct_chunk``): the chunks HDF5 would have
+    written, the last one padded with the fill value as HDF5 pads it."""
     n = values.shape[0]
-    workers = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
     dsid = dataset.id
 
-    def chunks(j: int):
-        col = np.ascontiguousarray(values[:, j], dtype=dtype)
-        for r0 in range(0, n, rows):
-            part = col[r0:r0 + rows]
-            if len(part) < rows:
-                part = np.concatenate([part, np.full(rows - len(part), np.nan, dtype)])
-            yield (r0, int(j)), part
+    def submit(batch: np.ndarray) -> list:
+        block = _columns_of(values, batch, dtype)
+        jobs = []
+        for col, j in zip(block, batch, strict=True):
+            for r0 in range(0, n, rows):
+                part = col[r0:r0 + rows]
+                if len(part) < rows:
+                    part = np.concatenate([part, np.full(rows - len(part), np.nan, dtype)])
+                jobs.append(((r0, int(j)), pool.submit(_encode, part)))
+        return jobs
 
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        for start in range(0, len(cols), 8):  # a few columns at a time: memory stays bounded
-            batch = [c for j in cols[start:start + 8] for c in chunks(j)]
-            for (offset, _), data in zip(batch, pool.map(_encode, [p for _, p in batch]), strict=True):
-                dsid.write_direct_chunk(offset, data, filter_mask=0)
+    batches = [cols[i:i + COLUMN_BATCH] for i in range(0, len(cols), COLUMN_BATCH)]
+    ahead = submit(batches[0]) if batches else []
+    for k in range(len(batches)):
+        jobs, ahead = ahead, (submit(batches[k + 1]) if k + 1 < len(batches) else [])
+        for offset, job in jobs:
+            dsid.write_direct_chunk(offset, job.result(), filter_mask=0)
 
 
 def open_dataset(path):
