@@ -55,15 +55,22 @@ def _place_rows(center, splits, ci, si, add, sub, out):  # pragma: no cover - co
             row[j] = (row[j] + add[j]) - sub[j]
 
 
-def generalized_rows(tbm: TBMModel, loads: BodyLoadsLike, add: np.ndarray, sub: np.ndarray) -> np.ndarray:
+def generalized_rows(tbm: TBMModel, loads: BodyLoadsLike, add: np.ndarray, sub: np.ndarray,
+                     out: np.ndarray | None = None) -> np.ndarray:
     """``generalized_load(tbm, loads) + add - sub`` (``add``, ``sub``: (n,) constant terms) in one
     pass over the rows, with the same operations in the same order (the same numbers, bitwise):
-    the force rows the integrator takes, e.g. plus the motors' mean torque, less the static load."""
+    the force rows the integrator takes, e.g. plus the motors' mean torque, less the static load.
+    ``out``: a C-contiguous float array of at least ``(nt, n)`` to write into (its first rows are
+    returned; a reused buffer saves the fresh memory's page faults), else a new array."""
     center = np.ascontiguousarray(np.atleast_2d(loads.center), dtype=np.float64)
     nt = center.shape[0]
     ci, si = load_indices(tbm)
     splits = np.ascontiguousarray(np.asarray(loads.splits, dtype=np.float64).reshape(nt, *si.shape))
-    out = np.empty((nt, len(tbm.dofs)))
+    n = len(tbm.dofs)
+    if out is None or out.dtype != np.float64 or not out.flags.c_contiguous or out.ndim != 2 or \
+            out.shape[0] < nt or out.shape[1] != n:
+        out = np.empty((nt, n))
+    out = out[:nt]
     _place_rows(center, splits, ci.astype(np.int64), si.astype(np.int64),
                 np.ascontiguousarray(add, dtype=np.float64), np.ascontiguousarray(sub, dtype=np.float64), out)
     return out

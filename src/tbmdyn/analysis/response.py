@@ -397,6 +397,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
 
     keep_loads = np.empty((n_out, 6))
     keep_force = [np.empty((n_out, n)) for _ in runs] if save_forces else None
+    buffers: list[np.ndarray | None] = [None, None]  # the force rows of two chunks, reused
 
     def force(i_start: int, i_stop: int) -> np.ndarray:
         t = np.arange(i_start, i_stop) * dt
@@ -404,7 +405,12 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
         keep_loads[-(-i_start // output_every):(i_stop - 1) // output_every + 1] = bl.resultants[
             (-i_start) % output_every::output_every]  # the rows of the kept steps
         if shared and keep_force is None:  # the common case: one pass, the same numbers
-            return generalized_rows(tbms[0], bl, runs[0].motor_u, runs[0].f_static)
+            # chunk j's rows go to buffer j % 2: the integrator is done with chunk j - 2 once it
+            # asks for chunk j - 1, the point at which chunk j is computed ahead (_Prefetched)
+            slot = (i_start // chunk_steps) % 2
+            if buffers[slot] is None:
+                buffers[slot] = np.empty((chunk_steps, n))
+            return generalized_rows(tbms[0], bl, runs[0].motor_u, runs[0].f_static, out=buffers[slot])
         g = generalized_load(tbms[0], bl)
         rows = np.arange(i_start, i_stop)
         kept = rows % output_every == 0
