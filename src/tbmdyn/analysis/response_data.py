@@ -216,7 +216,17 @@ class ResponseResult(ResultDisplay):
 
     def body_summary_table(self, transient: float | None = None, *, units: str = "SI") -> SummaryTable:
         """:meth:`body_summary` as a :class:`SummaryTable` of plain arrays (no pandas): the same
-        rows, numbers and units."""
+        rows, numbers and units (``units``: ``"SI"``, m and rad, or ``"display"``, mm and mrad).
+
+        Examples
+        --------
+        >>> import tbmdyn
+        >>> res = tbmdyn.simulate(tbmdyn.load_machine(), duration=0.05)
+        >>> table = res.body_summary_table()
+        >>> i = table.labels.index("center.z")
+        >>> bool(table.columns["rms"][i] == res.body_summary().loc[("center", "z"), "rms"]), table.units[i]
+        (True, 'm')
+        """
         if units not in ("SI", "display"):
             raise InputError(f"must be 'SI' or 'display', got {units!r}", key="units")
         x = self.displacement[self.window(transient)]
