@@ -28,17 +28,24 @@ code = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess
 wall = time.perf_counter() - start
 if code.returncode:
     sys.exit(code.stderr.decode())
-print(wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+use = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(wall, use.ru_maxrss, use.ru_utime + use.ru_stime)
 """
 
 
 def _run(args: list[str]) -> tuple[float, float]:
     """(wall seconds, peak RSS in MB) of one tbmdyn process."""
+    wall, rss, _ = run_command(args)
+    return wall, rss
+
+
+def run_command(args: list[str]) -> tuple[float, float, float]:
+    """(wall seconds, peak RSS in MB, CPU seconds: user + system, all threads) of one tbmdyn process."""
     proc = subprocess.run([sys.executable, "-c", _WRAPPER, EXE, *args], capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"tbmdyn {' '.join(args)} failed: {proc.stderr.strip()}")
-    wall, rss_kb = proc.stdout.split()
-    return float(wall), float(rss_kb) / 1024.0
+    wall, rss_kb, cpu = proc.stdout.split()
+    return float(wall), float(rss_kb) / 1024.0, float(cpu)
 
 
 N_STEPS = 600_000
@@ -58,12 +65,16 @@ def run() -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "run.nc")
         _run(["simulate", "-o", out, "--duration", "1"])  # warm the numba cache
-        walls = [_run(["simulate", "-o", out, "--duration", "60", "--dt", "1e-4"])[0] for _ in range(3)]
+        runs = [run_command(["simulate", "-o", out, "--duration", "60", "--dt", "1e-4"]) for _ in range(3)]
+        walls = [r[0] for r in runs]
         best = min(walls)
         kernel = _kernel_seconds(N_STEPS)
         rows.append({"metric": "tbmdyn simulate, 60 s at dt=1e-4 (6e5 steps), output every 10",
                      "value": best, "unit": "s wall",
                      "note": f"best of 3 ({', '.join(f'{w:.2f}' for w in walls)}); target <= 1.5 s"})
+        rows.append({"metric": "tbmdyn simulate, 60 s: CPU time (user + system, all threads)",
+                     "value": min(r[2] for r in runs), "unit": "s CPU",
+                     "note": "best of the same 3; on a busy machine steadier than the wall time"})
         rows.append({"metric": "the Newmark kernel alone, the same 6e5 steps (bench_newmark's system)",
                      "value": kernel, "unit": "s", "note": "in-process, best of 3, cached kernels loaded"})
         rows.append({"metric": "simulate beyond the kernel (imports, loads, writing, summary)",
