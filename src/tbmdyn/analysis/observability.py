@@ -1,0 +1,381 @@
+"""Can a record of operation identify a model mode? A bound computed from the model alone.
+
+The identification (:mod:`tbmdyn.analysis.oma`) either finds a mode or not; whether it *could*
+is a property of the machine, the loads, the sensors, their noise and the record's length, and is
+computed here without it (docs/model.md §17, "Observable"):
+
+1. **Response spectrum at the sensors.** The generalized cutting loads of the machine's load model
+   (:func:`tbmdyn.excitation.loads.make_loads`, the loads the time response uses, seeded) give
+   their cross-spectral matrix ``S_FF(f)`` (Welch). The time-domain system (speed loops, mean mesh
+   stiffness) in first-order form gives each mode group's transfer to the sensors,
+
+       H_g(w) = (i w)^k c [V_g diag(1 / (i w - lambda)) P_g + conj],   P_g = (W_g^H V_g)^-1 W_g^H B,
+
+   with ``V``/``W`` the right/left eigenvectors (the speed loops make C non-symmetric), ``k`` the
+   sensor's derivative. The sensors' spectral matrix is ``S(f) = H S_FF H^H + N`` with ``H`` the
+   sum over all groups and ``N`` the sensor noise: white, independent per channel, of variance
+   ``(noise * rms_i)^2`` spread over ``0 .. fs / 2`` (the noise model of the simulated records,
+   a fraction of each channel's RMS).
+2. **Cramér-Rao bound.** A Gaussian record of length ``T`` has the Whittle Fisher information
+
+       I_ab = T * integral tr(S^-1 dS/da S^-1 dS/db) df
+
+   for parameters ``a, b`` of the spectrum. The parameters are, for the group and for every
+   excited group whose half-power band is within two bandwidths of its own, the natural frequency,
+   the damping ratio and the amplitude (a factor on ``H_h``): the neighbours' parameters are
+   unknown to any identification, so they stay in the information matrix, and two modes whose
+   spectra overlap share it (the bound grows as they become harder to tell apart). The relative
+   1-sigma bound of the group's frequency is ``sqrt((I^-1)_ff) / f``: no unbiased estimate from
+   such a record scatters less.
+3. **Rule.** A group is *observable* when ``confidence * crb <= tolerance`` (defaults 3 and 1 %:
+   an efficient estimate is inside the issue's 1 % with 99.7 % probability). The table also gives
+   ``snr``, the group's response power inside its half-power band against the noise there, summed
+   over the channels (the matched combination of the channels).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import scipy.linalg as sla
+
+from tbmdyn.errors import InputError
+from tbmdyn.measurement.sensors import SensorSet, observation_matrix
+from tbmdyn.model.tbm import TBMModel
+
+__all__ = ["Observability", "SystemSpectra", "group_modes", "load_spectrum", "observability",
+           "observability_of", "system_spectra"]
+
+GROUP_TOLERANCE = 1e-4
+"""Relative frequency difference below which two modes count as one repeated frequency (as in
+:mod:`tbmdyn.analysis.compare`)."""
+
+
+def group_modes(frequency_hz: np.ndarray, tolerance: float = GROUP_TOLERANCE) -> list[list[int]]:
+    """Indices of ``frequency_hz`` (ascending) grouped into repeated frequencies."""
+    groups: list[list[int]] = []
+    for i, f in enumerate(frequency_hz):
+        if groups and f > 0 and abs(f / frequency_hz[groups[-1][0]] - 1.0) <= tolerance:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    return groups
+
+
+@dataclass(frozen=True)
+class ModalSystem:
+    """``M q'' + C q' + K q = inputs @ u`` seen by sensors ``y = obs d^k q / dt^k``, in mode groups.
+
+    Each group (a conjugate pair of eigenvalues, a repeated frequency's pairs joined, or a real
+    eigenvalue) keeps its eigenvalues ``lam``, its sensor shapes ``obs V_d`` and its modal
+    participations ``P = (W^H V)^-1 W^H B`` (right/left eigenvectors ``V``/``W`` of the
+    first-order system, ``B = [0; M^-1 inputs]``). Built by :func:`modal_system`.
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    obs: np.ndarray
+    derivative: np.ndarray
+    inputs: np.ndarray
+    lam: tuple[np.ndarray, ...]
+    out: tuple[np.ndarray, ...]
+    participation: tuple[np.ndarray, ...]
+    natural_hz: np.ndarray
+    damping: np.ndarray
+    reach: np.ndarray
+    """Per group, ``|V_d P| |lambda|``: the scale of its response per unit input (0: not excited)."""
+
+    @property
+    def excited(self) -> np.ndarray:
+        """Per group, True unless its response to the inputs is zero to rounding (1e-9 of the largest)."""
+        return self.reach >= 1e-9 * max(float(self.reach.max()), 1e-300)
+
+    def _gain(self, f_hz: np.ndarray) -> np.ndarray:
+        iw = 2j * math.pi * np.asarray(f_hz, float)
+        return iw[:, None, None] ** self.derivative[None, :, None]  # (bins, sensors, 1)
+
+    def transfer(self, g: int, f_hz: np.ndarray, what: str = "H") -> np.ndarray:
+        """(bins, sensors, inputs) group ``g``'s transfer ``H_g`` (``what="H"``) or its derivative by
+        the group's natural frequency in Hz (``"f"``) or by its damping ratio (``"zeta"``)."""
+        iw = 2j * math.pi * np.asarray(f_hz, float)
+        lg, out, P = self.lam[g], self.out[g], self.participation[g]
+        real = bool(np.all(np.abs(lg.imag) <= 1e-12 * np.abs(lg)))
+        power, dl = 1, np.ones_like(lg)
+        if what != "H":
+            if real:
+                return np.zeros((len(iw), out.shape[0], P.shape[1]), complex)
+            wn, z = 2 * math.pi * self.natural_hz[g], self.damping[g]
+            power = 2  # d/d lambda of 1 / (i w - lambda) = 1 / (i w - lambda)^2
+            if what == "f":
+                dl = lg / self.natural_hz[g]  # lambda scales with the natural frequency at a fixed zeta
+            elif what == "zeta":
+                dl = np.full_like(lg, wn * (-1.0 - 1j * z / math.sqrt(max(1.0 - z * z, 1e-12))))
+            else:
+                raise ValueError(f"what must be 'H', 'f' or 'zeta', got {what!r}")
+        p = dl[None, :] / (iw[:, None] - lg[None, :]) ** power
+        term = np.einsum("sr,br,rm->bsm", out, p, P)
+        if not real:  # the conjugate poles: the response of a real system is real
+            cp = np.conj(dl)[None, :] / (iw[:, None] - np.conj(lg)[None, :]) ** power
+            term = term + np.einsum("sr,br,rm->bsm", np.conj(out), cp, np.conj(P))
+        return term * self._gain(f_hz)
+
+    def total(self, f_hz: np.ndarray) -> np.ndarray:
+        """(bins, sensors, inputs) the transfer of the whole system by direct solution
+        ``obs (i w)^k (K - w^2 M + i w C)^-1 inputs`` (all modes, also those far from ``f_hz``)."""
+        w = 2 * math.pi * np.asarray(f_hz, float)
+        out = np.empty((len(w), self.obs.shape[0], self.inputs.shape[1]), complex)
+        for i, wi in enumerate(w):
+            out[i] = self.obs @ np.linalg.solve(self.K - wi * wi * self.M + 1j * wi * self.C, self.inputs)
+        return out * self._gain(f_hz)
+
+
+def modal_system(M: np.ndarray, C: np.ndarray, K: np.ndarray, obs: np.ndarray, derivative: Sequence[int],
+                 inputs: np.ndarray) -> ModalSystem:
+    """The :class:`ModalSystem` of (M, C, K) with sensors ``obs`` (derivative order per row) and
+    load inputs ``inputs`` (n, m), groups in ascending natural frequency."""
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+    lam, W, V = sla.eig(A, left=True, right=True)
+    B = np.vstack([np.zeros_like(inputs, dtype=float), Minv @ inputs])
+    keep = np.flatnonzero(lam.imag >= 0)
+    order = keep[np.argsort(np.abs(lam[keep]), kind="stable")]
+    groups = group_modes(np.abs(lam[order]) / (2 * math.pi))
+    lams, outs, parts, fn, zeta, reach = [], [], [], [], [], []
+    for members in groups:
+        idx = order[members]
+        Vg, Wg, lg = V[:, idx], W[:, idx], lam[idx]
+        P = np.linalg.solve(Wg.conj().T @ Vg, Wg.conj().T @ B)
+        lams.append(lg)
+        outs.append(obs @ Vg[:n])
+        parts.append(P)
+        wn = float(np.mean(np.abs(lg)))
+        fn.append(wn / (2 * math.pi))
+        zeta.append(float(np.mean(-lg.real / np.abs(lg))))
+        reach.append(float(np.linalg.norm(Vg[:n] @ P)) * wn)
+    return ModalSystem(M=M, C=C, K=K, obs=np.asarray(obs, float), derivative=np.asarray(derivative, int),
+                       inputs=np.asarray(inputs, float), lam=tuple(lams), out=tuple(outs),
+                       participation=tuple(parts), natural_hz=np.array(fn), damping=np.array(zeta),
+                       reach=np.array(reach))
+
+
+def welch_csd(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided cross-spectral density matrix of the columns of ``x`` (samples, m): Welch with a
+    Hann window and half overlap. Returns ``(frequency_hz, csd)`` with csd (bins, m, m)."""
+    from scipy.signal import get_window
+
+    x = np.asarray(x, float) - np.mean(x, axis=0)
+    nperseg = min(int(nperseg), len(x))
+    win = get_window("hann", nperseg)
+    step = nperseg // 2
+    starts = range(0, len(x) - nperseg + 1, step)
+    acc = None
+    for k, s in enumerate(starts, 1):
+        X = np.fft.rfft(x[s:s + nperseg] * win[:, None], axis=0)
+        term = X[:, :, None] * np.conj(X[:, None, :])
+        acc = term if acc is None else acc + term
+    csd = acc / (k * fs * np.sum(win**2))
+    csd[1:] *= 2.0
+    if nperseg % 2 == 0:
+        csd[-1] /= 2.0
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), csd
+
+
+def load_spectrum(tbm: TBMModel, *, seconds: float = 120.0, sample_rate_hz: float = 500.0,
+                  resolution_hz: float = 0.125, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cross-spectral density of the machine's generalized cutting loads (the loads the time
+    response uses), from ``seconds`` of them at ``sample_rate_hz``.
+
+    Returns ``(frequency_hz, csd, inputs)``: csd (bins, m, m) in N^2/Hz (N^2 m^2/Hz for moments)
+    on the m DOFs the loads act on, ``inputs`` (n, m) their columns of the identity.
+    """
+    from tbmdyn.excitation.loads import make_loads
+
+    machine = tbm.machine
+    if seed is not None:
+        machine = machine.model_copy(deep=True)
+        machine.loads.seed = int(seed)
+    t = np.arange(round(seconds * sample_rate_hz)) / sample_rate_hz
+    f = make_loads(machine).body_loads(t).generalized(tbm.dofs)  # (times, n)
+    f = f - f.mean(axis=0)
+    loaded = np.flatnonzero(np.std(f, axis=0) > 1e-12 * max(float(np.std(f, axis=0).max()), 1e-300))
+    freq, csd = welch_csd(f[:, loaded], sample_rate_hz, round(sample_rate_hz / resolution_hz))
+    inputs = np.zeros((len(tbm.dofs), len(loaded)))
+    inputs[loaded, np.arange(len(loaded))] = 1.0
+    return freq, csd, inputs
+
+
+def _interp_csd(freq: np.ndarray, csd: np.ndarray, f_new: np.ndarray) -> np.ndarray:
+    flat = csd.reshape(len(freq), -1)
+    re = np.stack([np.interp(f_new, freq, flat[:, j].real) for j in range(flat.shape[1])], axis=1)
+    im = np.stack([np.interp(f_new, freq, flat[:, j].imag) for j in range(flat.shape[1])], axis=1)
+    return (re + 1j * im).reshape(len(f_new), *csd.shape[1:])
+
+
+def fisher_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np.ndarray, noise_psd: np.ndarray,
+                 duration_s: float, *, bins: int = 400, half_widths: float = 6.0) -> tuple[float, float, list[int]]:
+    """Cramér-Rao bound of group ``g``'s natural frequency from a record of ``duration_s``.
+
+    The Whittle information ``T sum tr(S^-1 dS_a S^-1 dS_b) df`` over ``bins`` bins spanning
+    ``half_widths`` half-power half-widths either side of the group, for the natural frequency,
+    damping ratio and amplitude of ``g`` and of the excited groups whose half-power bands lie
+    within two bandwidths of its own (module docstring). ``noise_psd`` (sensors,) one-sided,
+    per channel. Returns ``(relative 1-sigma bound of f_g, snr, neighbour groups)``: ``snr`` is
+    ``sum_i P_i / (N_i 2 zeta f)``, the group's power ``P_i`` in its half-power band over the noise.
+    """
+    f0, z0 = float(system.natural_hz[g]), float(system.damping[g])
+    half = max(z0, 1e-4) * f0
+    fw = np.linspace(max(f0 - half_widths * half, 1e-3 * f0), f0 + half_widths * half, bins)
+    df = float(fw[1] - fw[0])
+    Sff = _interp_csd(load_freq, load_csd, fw)
+    H = system.total(fw)
+    N = np.diag(np.asarray(noise_psd, float))
+    S = H @ Sff @ np.conj(np.swapaxes(H, 1, 2)) + N[None]
+    exc = system.excited
+    near = [h for h in range(len(system.natural_hz)) if exc[h] and system.damping[h] < 1.0
+            and abs(system.natural_hz[h] - f0) <= 2.0 * (half + system.damping[h] * system.natural_hz[h])]
+    near = [g] + [h for h in near if h != g]
+    X = []
+    for h in near:
+        for what in ("f", "zeta", "H"):
+            dH = system.transfer(h, fw, what)
+            dS = dH @ Sff @ np.conj(np.swapaxes(H, 1, 2))
+            dS = dS + np.conj(np.swapaxes(dS, 1, 2))
+            X.append(np.linalg.solve(S, dS))
+    F = np.empty((len(X), len(X)))
+    for a in range(len(X)):
+        for b in range(a, len(X)):
+            F[a, b] = F[b, a] = duration_s * df * float(np.real(np.einsum("kij,kji->", X[a], X[b])))
+    cov = np.linalg.pinv(F, rcond=1e-12, hermitian=True)
+    crb = math.sqrt(max(float(cov[0, 0]), 0.0)) / f0
+    Hg = system.transfer(g, fw, "H")
+    Sg = np.real(np.einsum("bsm,bmn,bsn->bs", Hg, Sff, np.conj(Hg)))  # (bins, sensors) auto-spectra
+    inside = np.abs(fw - f0) <= half
+    power = Sg[inside].sum(axis=0) * df
+    snr = float(np.sum(power / np.maximum(np.asarray(noise_psd, float) * 2 * half, 1e-300)))
+    return crb, snr, near
+
+
+@dataclass(frozen=True)
+class Observability:
+    """Per model mode group in the band: whether a record can identify it (module docstring).
+
+    Arrays over the groups: ``frequency_hz`` (natural), ``damping_ratio``, ``excited`` (the loads
+    move it), ``crb`` (relative 1-sigma Cramér-Rao bound of its frequency; NaN when not excited),
+    ``snr`` (its half-power-band power over the noise there, summed over the channels),
+    ``observable`` (``confidence * crb <= tolerance``), ``labels`` (1-based numbers among the
+    band's modes, as in :func:`tbmdyn.analysis.compare.model_modes`).
+    """
+
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    excited: np.ndarray
+    crb: np.ndarray
+    snr: np.ndarray
+    observable: np.ndarray
+    labels: tuple[str, ...]
+    channels: tuple[str, ...]
+    duration_s: float
+    sample_rate_hz: float
+    noise: float
+    tolerance: float = 0.01
+    confidence: float = 3.0
+
+    def at(self, frequency_hz: float) -> int | None:
+        """The group whose natural frequency is ``frequency_hz`` (to 1e-6 relative), or None."""
+        if not len(self.frequency_hz):
+            return None
+        i = int(np.argmin(np.abs(self.frequency_hz / frequency_hz - 1.0)))
+        return i if abs(self.frequency_hz[i] / frequency_hz - 1.0) <= 1e-6 else None
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per group: mode, frequency, damping, excited, crb, snr, observable."""
+        return pd.DataFrame({"model_mode": list(self.labels), "model_hz": self.frequency_hz,
+                             "model_damping": self.damping_ratio, "excited": self.excited, "crb": self.crb,
+                             "snr": self.snr, "observable": self.observable})
+
+
+def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sample_rate_hz: float,
+                  channel_rms: Sequence[float], noise: float = 0.05, band_hz: tuple[float, float] = (2.0, 100.0),
+                  tolerance: float = 0.01, confidence: float = 3.0, load_seconds: float = 120.0) -> Observability:
+    """Which of ``tbm``'s mode groups in ``band_hz`` a record of ``duration_s`` on ``sensors``
+    can identify within ``tolerance`` (module docstring), from the model alone.
+
+    Parameters
+    ----------
+    tbm : TBMModel
+        The machine (:func:`tbmdyn.api.build`); its time-domain system (speed loops, mean mesh
+        stiffness) and its cutting loads.
+    sensors : SensorSet
+        The channels (motion sensors; torque channels are not model outputs and are left out).
+    duration_s : float
+        Length of the record, s.
+    sample_rate_hz : float
+        Its sample rate, Hz (the noise spreads over ``0 .. fs / 2``).
+    channel_rms : sequence of float
+        RMS of each motion channel, SI (the record's, or a simulation's); the noise of channel i
+        is ``noise * channel_rms[i]``.
+    noise : float
+        Sensor noise as a fraction of each channel's RMS (the simulated records' 5 %).
+    band_hz : (float, float)
+        The modes looked at, Hz.
+    tolerance, confidence : float
+        Observable when ``confidence * crb <= tolerance``.
+    load_seconds : float
+        Seconds of the load model behind its spectrum (0.125 Hz Welch resolution).
+
+    Returns
+    -------
+    Observability
+        Per group: excited, Cramér-Rao bound of the frequency, SNR, observable.
+
+    Examples
+    --------
+    The axial accelerometer on the center block sees the cutterhead's axial mode near 69 Hz; the
+    motor speed sensor on motor 1 does not (its share of that mode is nil):
+
+    >>> import tbmdyn
+    >>> from tbmdyn.measurement.sensors import sensors_from_dict
+    >>> tbm = tbmdyn.build(tbmdyn.load_machine())
+    >>> one = lambda q, u, d: sensors_from_dict({"sensor": [{"channel": "A", "quantity": q, "unit": u, "dof": d}]})
+    >>> z = observability(tbm, one("acceleration", "m/s^2", "center.z"), duration_s=60.0, sample_rate_hz=1000.0,
+    ...                   channel_rms=[1.0], band_hz=(60.0, 80.0), load_seconds=20.0)
+    >>> z.to_pandas()[["model_mode", "observable"]].values.tolist()
+    [['1', True]]
+    """
+    from tbmdyn.analysis.response import speed_loop_matrices
+
+    if not (duration_s > 0 and sample_rate_hz > 0 and noise >= 0):
+        raise InputError("duration, sample rate must be > 0 and noise >= 0", key="noise")
+    motion = sensors.motion_sensors
+    rms = np.asarray(channel_rms, float)
+    if rms.shape != (len(motion),):
+        raise ValueError(f"channel_rms needs one value per motion channel ({len(motion)}), got {rms.shape}")
+    C, K = speed_loop_matrices(tbm)
+    obs = observation_matrix(sensors, tbm)
+    freq, csd, inputs = load_spectrum(tbm, seconds=load_seconds, sample_rate_hz=max(2.5 * band_hz[1], 100.0))
+    system = modal_system(tbm.matrices.M, C, K, obs, [s.derivative for s in motion], inputs)
+    # a noise floor of zero would make S singular where the loads are rank deficient: 1e-12 of the RMS
+    noise_psd = (np.maximum(noise, 1e-6) * np.maximum(rms, 1e-300)) ** 2 / (0.5 * sample_rate_hz)
+    inband = [g for g in range(len(system.natural_hz)) if band_hz[0] <= system.natural_hz[g] <= band_hz[1]
+              and system.damping[g] < 1.0]
+    crb, snr = np.full(len(inband), math.nan), np.zeros(len(inband))
+    for i, g in enumerate(inband):
+        if system.excited[g]:
+            crb[i], snr[i], _ = fisher_bound(system, g, freq, csd, noise_psd, duration_s)
+    labels, k = [], 0
+    for g in inband:
+        m = len(system.lam[g])
+        labels.append(f"{k + 1}" if m == 1 else f"{k + 1}-{k + m}")
+        k += m
+    exc = system.excited[inband]
+    return Observability(frequency_hz=system.natural_hz[inband], damping_ratio=system.damping[inband], excited=exc,
+                         crb=crb, snr=snr, observable=exc & (confidence * np.nan_to_num(crb, nan=np.inf) <= tolerance),
+                         labels=tuple(labels), channels=tuple(s.channel for s in motion), duration_s=float(duration_s),
+                         sample_rate_hz=float(sample_rate_hz), noise=float(noise), tolerance=tolerance,
+                         confidence=confidence)
