@@ -146,7 +146,8 @@ def shape_mac(a: np.ndarray, b: np.ndarray) -> float:
     return float(abs(np.vdot(a, b)) ** 2 / den) if den > 0 else 0.0
 
 
-def _prepare(values: np.ndarray, fs: float, band: tuple[float, float]) -> tuple[np.ndarray, float, np.ndarray]:
+def _prepare(values: np.ndarray, fs: float, band: tuple[float, float],
+             noise_levels: Sequence[float] | None = None) -> tuple[np.ndarray, float, np.ndarray]:
     from scipy import signal
 
     y = np.asarray(values, float)
@@ -161,7 +162,7 @@ def _prepare(values: np.ndarray, fs: float, band: tuple[float, float]) -> tuple[
     y = signal.sosfiltfilt(sos, y, axis=0)
     if q > 1:
         y = y[::q]  # the band-pass above is the anti-alias filter: hi < fs / (2.5 q)
-    scale = y.std(axis=0)
+    scale = y.std(axis=0) if noise_levels is None else np.asarray(noise_levels, float).copy()
     if np.any(scale <= 0) or not np.all(np.isfinite(scale)):
         raise InputError("a channel is constant or not finite in the band", key="measured")
     return y / scale, fs / q, scale
@@ -202,7 +203,8 @@ def _mean_shape(shapes: Sequence[np.ndarray]) -> np.ndarray:
 
 
 def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str], *,
-             settings: OMASettings | None = None, harmonics: Sequence[Harmonic] = ()) -> Identification:
+             settings: OMASettings | None = None, harmonics: Sequence[Harmonic] = (),
+             noise_levels: Sequence[float] | None = None) -> Identification:
     """Identify modes from output-only records (SSI-cov, stabilisation, harmonics set apart).
 
     Parameters
@@ -242,7 +244,7 @@ def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str],
     import strid
 
     s = (settings or OMASettings()).check()
-    y, fs_id, scale = _prepare(values, sample_rate_hz, s.band_hz)
+    y, fs_id, scale = _prepare(values, sample_rate_hz, s.band_hz, noise_levels)
     n_ch = y.shape[1]
     rows = s.block_rows or max(math.ceil(s.max_order / n_ch) + 1, round(fs_id / 6))
     if y.shape[0] < 20 * rows:
