@@ -22,7 +22,11 @@ What operating vibration can show of a model group, its ``status`` in the table 
   machine's five repeated motor modes, in which the motors swing against each other and the ring
   stands still). ``load_share`` is ``|psi_loaded| / |psi|`` (below :data:`EXCITATION_FLOOR`: zero
   to rounding).
-* ``not observable``: the sensors do not see it (``observed``).
+* ``not observable``: the sensors do not see it (``observed``): with an
+  :class:`~tbmdyn.analysis.observability.Observability`, when no unbiased estimate from a record
+  of that length, with those sensors and their noise, can pin its frequency within the tolerance
+  (the Cramér-Rao bound, docs/model.md §17); without, when no channel's value of its shape reaches
+  ``observe_threshold`` of the largest on that channel.
 * ``not separable``: the sensors cannot tell it from its neighbours: ``neighbour_mac``, the subspace
   MAC of its sensor shapes with the span of the sensor shapes of the excited groups whose half-power
   bands overlap its own (``|f_g - f_h| <= zeta_g f_g + zeta_h f_h``), reaches :data:`MAC_FOUND`, so
@@ -41,6 +45,7 @@ import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
 from tbmdyn.analysis.damped import complex_modes
+from tbmdyn.analysis.observability import Observability
 from tbmdyn.analysis.oma import Harmonic, Identification, shape_mac
 from tbmdyn.machine.schema import Machine
 from tbmdyn.measurement.sensors import SensorSet, observation_matrix
@@ -234,7 +239,8 @@ class ModeComparison:
 
 
 def compare_modes(identification: Identification, model: ModelModes, *, frequency_window: float = 0.05,
-                  observe_threshold: float = 0.05, model_hz: Sequence[float] | None = None) -> ModeComparison:
+                  observe_threshold: float = 0.05, model_hz: Sequence[float] | None = None,
+                  observability: Observability | None = None) -> ModeComparison:
     """Pair the model's mode groups with identified modes by MAC on the sensors.
 
     Parameters
@@ -252,6 +258,10 @@ def compare_modes(identification: Identification, model: ModelModes, *, frequenc
     model_hz : sequence of float, optional
         Frequencies to pair against instead of the model's (e.g. corrected for the integration
         step of a simulated record, :func:`tbmdyn.analysis.synthetic.newmark_frequency`).
+    observability : Observability, optional
+        :func:`tbmdyn.analysis.observability.observability` for the same sensors and band: a group
+        is observed when that rule (the Cramér-Rao bound of its frequency from the record, the
+        sensors and their noise) says so, instead of ``observe_threshold``.
     """
     if tuple(identification.channels) != model.channels:
         raise ValueError("the identification and the model modes must have the same channels")
@@ -278,5 +288,12 @@ def compare_modes(identification: Identification, model: ModelModes, *, frequenc
     # a channel's values per group, each mode scaled to unit modal mass: compare within a channel
     rel = amp / np.maximum(amp.max(axis=1, keepdims=True), 1e-300)
     observed = np.any(rel >= observe_threshold, axis=0)
+    if observability is not None:
+        for g in range(ng):
+            k = observability.at(model.group_frequency(g))
+            if k is None:
+                raise ValueError(f"the observability has no group at {model.group_frequency(g):.4f} Hz: "
+                                 f"another machine, sensor set or band")
+            observed[g] = bool(observability.observable[k])
     return ModeComparison(model=model, identification=identification, mac=mac, paired=tuple(paired),
                           observed=observed, excited=excited, neighbour_mac=separability(model, excited))

@@ -47,8 +47,8 @@ from tbmdyn.errors import InputError
 from tbmdyn.measurement.sensors import SensorSet, observation_matrix
 from tbmdyn.model.tbm import TBMModel
 
-__all__ = ["Observability", "SystemSpectra", "group_modes", "load_spectrum", "observability",
-           "observability_of", "system_spectra"]
+__all__ = ["ModalSystem", "Observability", "fisher_bound", "group_modes", "load_spectrum", "modal_system",
+           "observability"]
 
 GROUP_TOLERANCE = 1e-4
 """Relative frequency difference below which two modes count as one repeated frequency (as in
@@ -164,28 +164,6 @@ def modal_system(M: np.ndarray, C: np.ndarray, K: np.ndarray, obs: np.ndarray, d
                        reach=np.array(reach))
 
 
-def welch_csd(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided cross-spectral density matrix of the columns of ``x`` (samples, m): Welch with a
-    Hann window and half overlap. Returns ``(frequency_hz, csd)`` with csd (bins, m, m)."""
-    from scipy.signal import get_window
-
-    x = np.asarray(x, float) - np.mean(x, axis=0)
-    nperseg = min(int(nperseg), len(x))
-    win = get_window("hann", nperseg)
-    step = nperseg // 2
-    starts = range(0, len(x) - nperseg + 1, step)
-    acc = None
-    for k, s in enumerate(starts, 1):
-        X = np.fft.rfft(x[s:s + nperseg] * win[:, None], axis=0)
-        term = X[:, :, None] * np.conj(X[:, None, :])
-        acc = term if acc is None else acc + term
-    csd = acc / (k * fs * np.sum(win**2))
-    csd[1:] *= 2.0
-    if nperseg % 2 == 0:
-        csd[-1] /= 2.0
-    return np.fft.rfftfreq(nperseg, 1.0 / fs), csd
-
-
 def load_spectrum(tbm: TBMModel, *, seconds: float = 120.0, sample_rate_hz: float = 500.0,
                   resolution_hz: float = 0.125, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The cross-spectral density of the machine's generalized cutting loads (the loads the time
@@ -194,6 +172,7 @@ def load_spectrum(tbm: TBMModel, *, seconds: float = 120.0, sample_rate_hz: floa
     Returns ``(frequency_hz, csd, inputs)``: csd (bins, m, m) in N^2/Hz (N^2 m^2/Hz for moments)
     on the m DOFs the loads act on, ``inputs`` (n, m) their columns of the identity.
     """
+    from tbmdyn.analysis.oma_refine import welch_csd
     from tbmdyn.excitation.loads import make_loads
 
     machine = tbm.machine
@@ -251,8 +230,10 @@ def fisher_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: n
     for a in range(len(X)):
         for b in range(a, len(X)):
             F[a, b] = F[b, a] = duration_s * df * float(np.real(np.einsum("kij,kji->", X[a], X[b])))
-    cov = np.linalg.pinv(F, rcond=1e-12, hermitian=True)
-    crb = math.sqrt(max(float(cov[0, 0]), 0.0)) / f0
+    # the information on f_g left after the other parameters are estimated too (Schur complement);
+    # none (a node at every sensor) is an infinite bound
+    info = float(F[0, 0] - F[0, 1:] @ np.linalg.pinv(F[1:, 1:], rcond=1e-12, hermitian=True) @ F[1:, 0])
+    crb = 1.0 / (math.sqrt(info) * f0) if info > 1e-12 * max(float(F[0, 0]), 1e-300) else math.inf
     Hg = system.transfer(g, fw, "H")
     Sg = np.real(np.einsum("bsm,bmn,bsn->bs", Hg, Sff, np.conj(Hg)))  # (bins, sensors) auto-spectra
     inside = np.abs(fw - f0) <= half

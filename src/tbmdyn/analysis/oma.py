@@ -45,7 +45,7 @@ from tbmdyn.errors import InputError
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["Harmonic", "Identification", "IdentifiedMode", "OMASettings", "identify", "shape_mac"]
+__all__ = ["Harmonic", "Identification", "IdentifiedMode", "OMASettings", "close_clusters", "identify", "shape_mac"]
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,9 @@ class OMASettings:
     min_stable_fraction: float = 0.3
     harmonic_damping: float = 0.01
     line_damping: float = 0.003
+    refine_close: bool = False
+    """Refine clusters of modes whose half-power bands overlap by the local fit of the spectral
+    matrix (:func:`tbmdyn.analysis.oma_refine.refine_poles`; tens of seconds per cluster)."""
 
     def check(self) -> OMASettings:
         lo, hi = self.band_hz
@@ -202,6 +205,34 @@ def _mean_shape(shapes: Sequence[np.ndarray]) -> np.ndarray:
     return np.mean([v * (np.vdot(v, ref) / np.vdot(v, v)) for v in shapes], axis=0)
 
 
+def close_clusters(modes: Sequence[IdentifiedMode]) -> list[list[int]]:
+    """Indices of runs of modes (ascending frequency) whose half-power bands overlap:
+    ``f_b - f_a <= zeta_a f_a + zeta_b f_b`` for neighbours; runs of one are left out."""
+    runs: list[list[int]] = []
+    for i, m in enumerate(modes):
+        prev = modes[i - 1]
+        if i and m.frequency_hz - prev.frequency_hz <= (m.damping_ratio * m.frequency_hz
+                                                        + prev.damping_ratio * prev.frequency_hz):
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return [r for r in runs if len(r) > 1]
+
+
+def _refine_clusters(modes: list[IdentifiedMode], y: np.ndarray, fs: float, scale: np.ndarray) -> list[IdentifiedMode]:
+    from tbmdyn.analysis.oma_refine import refine_poles
+
+    out = list(modes)
+    for run in close_clusters(modes):
+        got = refine_poles(y, fs, [(modes[i].frequency_hz, modes[i].damping_ratio, modes[i].shape / scale)
+                                   for i in run])
+        for i, p in zip(run, got, strict=True):
+            shape = p.shape * scale
+            out[i] = IdentifiedMode(p.frequency_hz, p.damping_ratio, shape / shape[np.argmax(np.abs(shape))],
+                                    modes[i].poles, modes[i].frequency_spread, modes[i].harmonic)
+    return out
+
+
 def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str], *,
              settings: OMASettings | None = None, harmonics: Sequence[Harmonic] = (),
              noise_levels: Sequence[float] | None = None) -> Identification:
@@ -297,6 +328,8 @@ def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str],
             name = "unexplained periodic line"
         mode = IdentifiedMode(f_med, xi_med, shape, len(g), float(np.ptp(f) / f_med), name)
         (modes if name is None else harm).append(mode)
+    if s.refine_close:
+        modes = _refine_clusters(sorted(modes, key=lambda m: m.frequency_hz), y, fs_id, scale)
     from scipy import signal
 
     fpsd, pxx = signal.welch(y, fs_id, nperseg=min(len(y), 2048), axis=0)

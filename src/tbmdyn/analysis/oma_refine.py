@@ -29,8 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RefinedPole", "refine_poles", "welch_csd"]
-_DEBUG: list = []
+__all__ = ["RefinedPole", "fit_spectrum", "refine_poles", "welch_csd"]
 
 
 @dataclass(frozen=True)
@@ -126,12 +125,8 @@ def refine_poles(y: np.ndarray, fs: float, start: Sequence[tuple[float, float, n
     >>> [round(p.frequency_hz, 2) for p in got]
     [5.0, 5.05]
     """
-    from scipy.optimize import least_squares
-
-    n = len(start)
     f0 = np.array([float(p[0]) for p in start])
     z0 = np.clip([float(p[1]) for p in start], 1e-3, 0.5)
-    V0 = np.column_stack([np.asarray(p[2], complex) / np.linalg.norm(p[2]) for p in start])
     f_lo = float(np.min(f0 * (1 - window_half_widths * z0)))
     f_hi = float(np.max(f0 * (1 + window_half_widths * z0)))
     narrow = float(np.min(f0 * z0))
@@ -207,7 +202,5 @@ def fit_spectrum(freq: np.ndarray, G: np.ndarray, start: Sequence[tuple[float, f
                             np.full(2 * nch * n, 0.1)])
     fit = least_squares(residual, np.clip(theta0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi), x_scale=scale,
                         diff_step=1e-5)
-    lam, V = unpack(fit.x)
-    if _DEBUG:
-        _DEBUG.append((fit, residual))
+    _, V = unpack(fit.x)
     return [RefinedPole(float(fit.x[2 * r]), float(fit.x[2 * r + 1]), V[:, r]) for r in range(n)]
