@@ -2,10 +2,13 @@
 
 Simulates the default machine with three stiffnesses changed (kept from the fit), samples it at
 1 kHz on the 12 channels of `src/tbmdyn/data/example_sensors.toml` with 5 % noise, writes CSV and
-UFF, reads both back, identifies the modes (SSI-cov), pairs them with the model's by MAC and
-updates the three stiffnesses from the identified frequencies. The same run also records the speed
-of the five other motors: the eight speed signals alone, identified in 5-14 Hz, show what a speed
-channel on every motor finds of the motor modes (docs/model.md §17). Prints one JSON document.
+UFF, reads both back, identifies the modes (SSI-cov, clusters of overlapping modes refined by the
+local spectral fit), pairs them with the model's by MAC and updates the three stiffnesses from the
+identified frequencies. The same run records the 17 channels of the built-in drive sensor file
+(`example_sensors_drive.toml`: the speed of all eight motors): its eight speed signals, identified
+in 5-14 Hz with the refinement, show what a speed channel on every motor finds of the motor modes.
+Which model modes each set can show at all is the Cramér-Rao rule (`observability`, computed
+from the model, docs/model.md §17), given beside each table. Prints one JSON document.
 
     PYTHONPATH=src python benchmarks/measured_loop.py [DURATION_S] [DT_S] [OUT_DIR]
 """
@@ -22,14 +25,15 @@ import numpy as np
 import tbmdyn
 from tbmdyn.analysis.calibrate import Bound, calibrate, measured_targets
 from tbmdyn.analysis.compare import compare_modes, harmonics_of, model_modes
+from tbmdyn.analysis.observability import observability
 from tbmdyn.analysis.oma import OMASettings, identify
 from tbmdyn.analysis.sensitivity import with_parameters
 from tbmdyn.analysis.synthetic import newmark_frequency, simulated_record
 from tbmdyn.measurement import SensorSet, load_sensors, read_record, write_csv, write_uff
 from tbmdyn.measurement.records import Record
-from tbmdyn.measurement.sensors import sensors_from_dict
 
 SENSORS = Path(__file__).resolve().parents[1] / "src" / "tbmdyn" / "data" / "example_sensors.toml"
+DRIVE = SENSORS.with_name("example_sensors_drive.toml")
 CHANGED = {"drive.motor_shaft_stiffness": 1.15, "ring.bearing_radial_stiffness": 0.85,
            "cutterhead.center_ring_axial_stiffness": 1.2}
 BAND = (2.0, 100.0)
@@ -48,9 +52,8 @@ def main() -> None:
     truth = {p: float(getattr(getattr(base, p.split(".")[0]), p.split(".")[1])) * f for p, f in CHANGED.items()}
     secret = with_parameters(base, truth)
     sensors = load_sensors(SENSORS)
-    more = sensors_from_dict({"sensor": [{"channel": f"M{k}-SPEED", "quantity": "speed", "unit": "rpm",
-                                          "dof": f"motor{k}.rz"} for k in (2, 4, 5, 7, 8)]})
-    every = SensorSet(sensors.sensors + more.sensors, "<12 sensors and 5 more motor speeds>")
+    every = load_sensors(DRIVE)
+    assert every.sensors[:len(sensors.sensors)] == sensors.sensors
     t0 = time.perf_counter()
     full = simulated_record(tbmdyn.build(secret), every, duration=duration, dt=dt, noise=0.05, seed=7)
     t_sim = time.perf_counter() - t0
@@ -59,22 +62,27 @@ def main() -> None:
     speed_set = SensorSet(tuple(every.sensors[i] for i in speeds), "<eight motor speeds>")
     drive_band = (5.0, 14.0)
     drive_ident = identify(full.values[:, speeds], full.sample_rate, speed_set.channels,
-                           settings=OMASettings(band_hz=drive_band, max_order=40),
+                           settings=OMASettings(band_hz=drive_band, max_order=40, refine_close=True),
                            harmonics=harmonics_of(secret, drive_band))
     drive_modes = model_modes(tbmdyn.build(secret), speed_set, drive_band)
     drive_hz = newmark_frequency([drive_modes.group_frequency(g) for g in range(len(drive_modes.groups))], dt)
-    vs_drive = compare_modes(drive_ident, drive_modes, model_hz=drive_hz)
+    rms = full.values.std(axis=0) / np.sqrt(1 + 0.05**2)  # the signal's RMS (the noise adds 5 % in quadrature)
+    obs_drive = observability(tbmdyn.build(secret), speed_set, duration_s=duration, sample_rate_hz=full.sample_rate,
+                              channel_rms=rms[speeds], band_hz=drive_band)
+    vs_drive = compare_modes(drive_ident, drive_modes, model_hz=drive_hz, observability=obs_drive)
     write_csv(rec, out / "record.csv")
     write_uff(rec, out / "record.uff")
     a, b = read_record(out / "record.csv", sensors), read_record(out / "record.uff", sensors)
     same = bool(np.array_equal(a.values, b.values) and np.array_equal(a.time, b.time))
     t0 = time.perf_counter()
-    ident = identify(a.values, a.sample_rate, a.channels, settings=OMASettings(band_hz=ID_BAND),
+    ident = identify(a.values, a.sample_rate, a.channels, settings=OMASettings(band_hz=ID_BAND, refine_close=True),
                      harmonics=harmonics_of(secret, ID_BAND))
     t_id = time.perf_counter() - t0
     truth_modes = model_modes(tbmdyn.build(secret), sensors, BAND)
     f_true = newmark_frequency([truth_modes.group_frequency(g) for g in range(len(truth_modes.groups))], dt)
-    vs_truth = compare_modes(ident, truth_modes, model_hz=f_true)
+    obs12 = observability(tbmdyn.build(secret), sensors, duration_s=duration, sample_rate_hz=a.sample_rate,
+                          channel_rms=rms[:len(sensors.sensors)], band_hz=BAND)
+    vs_truth = compare_modes(ident, truth_modes, model_hz=f_true, observability=obs12)
     start = model_modes(tbmdyn.build(base), sensors, ID_BAND)
     vs_start = compare_modes(ident, start, frequency_window=0.15)
     targets = measured_targets(vs_start, base, step_dt=dt)
@@ -89,7 +97,9 @@ def main() -> None:
                                                                        "calibrate": t_fit},
         "identified": ident.to_pandas().to_dict(orient="records"),
         "against_truth": vs_truth.to_pandas().assign(newmark_model_hz=f_true).to_dict(orient="records"),
+        "observability_12": obs12.to_pandas().to_dict(orient="records"),
         "mac_matrix": vs_truth.mac.tolist(),
+        "observability_eight_motor_speeds": obs_drive.to_pandas().to_dict(orient="records"),
         "eight_motor_speeds_5_14_hz": vs_drive.to_pandas().assign(newmark_model_hz=drive_hz).to_dict(
             orient="records"),
         "unpaired_identified_hz": [ident.modes[j].frequency_hz for j in vs_truth.unpaired()],
