@@ -202,5 +202,24 @@ def fit_spectrum(freq: np.ndarray, G: np.ndarray, start: Sequence[tuple[float, f
                             np.full(2 * nch * n, 0.1)])
     fit = least_squares(residual, np.clip(theta0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi), x_scale=scale,
                         diff_step=1e-5)
-    _, V = unpack(fit.x)
+    lam, _ = unpack(fit.x)
+    V = residue_shapes(w, G, lam, X)
     return [RefinedPole(float(fit.x[2 * r]), float(fit.x[2 * r + 1]), V[:, r]) for r in range(n)]
+
+
+def residue_shapes(w: np.ndarray, G: np.ndarray, lam: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """Shapes (channels, poles) at given poles: every element of ``G`` fitted by free residues
+    ``a_rij / (i w - lambda_r) + c_rij / (-i w - conj lambda_r)`` and the smooth ``background``
+    columns (a linear least-squares fit, weighted by ``1 / sqrt(G_ii G_jj)``), each pole's shape
+    the first left singular vector of its residue matrix ``a_r`` (``phi_r g_r^T``)."""
+    nb, nch = G.shape[0], G.shape[1]
+    L = 1.0 / (1j * w[:, None] - lam[None, :])
+    Phi = np.concatenate([L, np.conj(L), background], axis=1)  # (bins, 2n + k)
+    auto = np.real(np.einsum("kii->ki", G))
+    wt = 1.0 / np.sqrt(auto[:, :, None] * auto[:, None, :])  # (bins, i, j)
+    A = wt.reshape(nb, -1).T[:, :, None] * Phi[None]  # (elements, bins, p)
+    coef = np.einsum("epk,ek->ep", np.linalg.pinv(A), (G * wt).reshape(nb, -1).T)
+    out = np.empty((nch, len(lam)), complex)
+    for r in range(len(lam)):
+        out[:, r] = np.linalg.svd(coef[:, r].reshape(nch, nch))[0][:, 0]
+    return out
