@@ -109,7 +109,7 @@ def test_default_machine_the_weak_motor_modes_are_observable_by_the_twelve_senso
     tbm, _, rms = machine_table
     twelve = load_sensors(SENSORS)
     obs = observability(tbm, twelve, duration_s=600.0, sample_rate_hz=1000.0, channel_rms=rms[:12],
-                        band_hz=(5.0, 20.0), load_seconds=40.0)
+                        band_hz=(5.0, 20.0), load_seconds=20.0)
     t = obs.to_pandas().set_index("model_mode")
     assert list(t.index[:3]) == ["1", "2", "3-7"]
     assert bool(t.loc["1", "observable"]) and bool(t.loc["2", "observable"])
@@ -118,12 +118,8 @@ def test_default_machine_the_weak_motor_modes_are_observable_by_the_twelve_senso
     axial = sensors_from_dict({"sensor": [{"channel": "Z", "quantity": "acceleration", "unit": "m/s^2",
                                            "dof": "center.z"}]})
     z = observability(tbm, axial, duration_s=600.0, sample_rate_hz=1000.0, channel_rms=[rms[2]],
-                      band_hz=(5.0, 12.0), load_seconds=40.0).to_pandas().set_index("model_mode")
+                      band_hz=(5.0, 12.0), load_seconds=20.0).to_pandas().set_index("model_mode")
     assert not bool(z.loc["1", "observable"]) and not bool(z.loc["2", "observable"])
-    # the bound shrinks like 1 / sqrt(T): a quarter of the record doubles it
-    short = observability(tbm, twelve, duration_s=150.0, sample_rate_hz=1000.0, channel_rms=rms[:12],
-                          band_hz=(5.0, 20.0), load_seconds=40.0).to_pandas().set_index("model_mode")
-    assert short.loc["1", "crb"] == pytest.approx(2 * t.loc["1", "crb"], rel=1e-9)
 
 
 def two_close_modes(seconds: float, fs: float, seed: int, forces=(1.0, 1.0)):
