@@ -27,6 +27,9 @@ with :mod:`strid`, a stabilisation diagram and an automatic choice of the physic
    that matches no declared harmonic is reported as a harmonic too, ``"unexplained periodic
    line"``: an undamped pole is a forced line (a combination tone of the mesh, the rotation and
    the parametric excitation), not a structural mode.
+6. With ``refine_close``, each run of modes whose half-power bands overlap is refined by a local
+   fit of the channels' spectral matrix (:func:`tbmdyn.analysis.oma_refine.refine_poles`).
+   ``noise_levels`` scales each channel by its noise instead of its in-band standard deviation.
 """
 
 from __future__ import annotations
