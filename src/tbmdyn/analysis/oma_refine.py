@@ -144,10 +144,12 @@ def refine_poles(y: np.ndarray, fs: float, start: Sequence[tuple[float, float, n
     return fit_spectrum(freq, G, start)
 
 
-def fit_spectrum(freq: np.ndarray, G: np.ndarray, start: Sequence[tuple[float, float, np.ndarray]]
-                 ) -> list[RefinedPole]:
+def fit_spectrum(freq: np.ndarray, G: np.ndarray, start: Sequence[tuple[float, float, np.ndarray]], *,
+                 max_evaluations: int = 1500) -> list[RefinedPole]:
     """The fit of :func:`refine_poles` on a given spectral matrix ``G`` (bins, channels, channels)
-    over ``freq`` (Hz, evenly spaced, the window about the cluster)."""
+    over ``freq`` (Hz, evenly spaced, the window about the cluster); at most ``max_evaluations``
+    evaluations of the residual (the finite-difference Jacobian's included): the cost is bounded,
+    the fit may stop short of convergence on a large cluster."""
     from scipy.optimize import least_squares
 
     n = len(start)
@@ -201,7 +203,7 @@ def fit_spectrum(freq: np.ndarray, G: np.ndarray, start: Sequence[tuple[float, f
     scale = np.concatenate([np.ravel(np.column_stack([f0 * np.maximum(z0, 0.01), np.maximum(z0, 0.01)])),
                             np.full(2 * nch * n, 0.1)])
     fit = least_squares(residual, np.clip(theta0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi), x_scale=scale,
-                        diff_step=1e-5)
+                        diff_step=1e-5, max_nfev=max_evaluations)
     lam, _ = unpack(fit.x)
     V = residue_shapes(w, G, lam, X)
     return [RefinedPole(float(fit.x[2 * r]), float(fit.x[2 * r + 1]), V[:, r]) for r in range(n)]
