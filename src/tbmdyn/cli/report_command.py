@@ -23,6 +23,9 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
            config: ConfigOpt = None, set_: SetOpt = None,
            studies: Annotated[bool, typer.Option("--studies", help="also run the paper's four "
                                                  "parameter studies (slow)")] = False,
+           studies_quick: Annotated[bool, typer.Option("--studies-quick", help="also run the four "
+                                                       "studies quickly: fewer values, one load seed, "
+                                                       "--duration s per case (a preview)")] = False,
            export: Annotated[list[str] | None, typer.Option("--export", help="also write DIR/"
                                                             "tbmdyn.mat: 'mat' (repeatable)")] = None,
            duration: Annotated[float | None, typer.Option("--duration", help="simulated time of "
@@ -48,11 +51,12 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
     from tbmdyn.report import stage_count, terminal_progress, write_report
 
     machine = machine_from_options(config, set_)
-    with terminal_progress(stage_count(studies, export or (), measured is not None)) as stage:
+    with terminal_progress(stage_count(studies or studies_quick, export or (), measured is not None)) as stage:
         result = write_report(machine, output, studies=studies, export=export or (),
                               duration=duration, source=str(config) if config else None,
                               overrides=set_ or (), progress=stage, single_file=single_file,
-                              measured=measured, sensors=sensors, measured_band=measured_band)
+                              measured=measured, sensors=sensors, measured_band=measured_band,
+                              studies_quick=studies_quick)
     for warning in result.warnings:
         sys.stderr.write(f"tbmdyn: warning: {warning}\n")
     make_console(stderr=True).print(f"wrote {result.index} ({result.size_bytes / 1e6:.1f} MB, "

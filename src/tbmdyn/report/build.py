@@ -119,7 +119,8 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                  source: str | None = None, overrides: Sequence[str] = (),
                  progress: Stages | None = None, single_file: bool = False,
                  measured: str | Path | None = None, sensors: str | Path | None = None,
-                 measured_band: tuple[float, float] = (2.0, 100.0)) -> ReportResult:
+                 measured_band: tuple[float, float] = (2.0, 100.0),
+                 studies_quick: bool = False) -> ReportResult:
     """Write the HTML report of ``machine`` into the folder ``out_dir``.
 
     The report is built in a temporary sibling folder and renamed into place when complete: an
@@ -135,6 +136,9 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         with ``single_file``, the one ``.html`` file to write.
     studies : bool
         Also run the paper's four parameter studies (slow).
+    studies_quick : bool
+        Also run the four studies, quickly (implies ``studies``): fewer values, one load seed and
+        ``duration`` s per case (:func:`tbmdyn.report.sections.studies.quick_settings`).
     export : sequence of str
         ``("mat",)`` also writes ``tbmdyn.mat`` (M, C, K, modes, time response).
     duration : float, optional
@@ -231,9 +235,10 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         with stage("loads and life"):
             sections.append(("loads-and-life", loads_section(page, sim, reason, machine)))
             status["loads-and-life"] = "ok" if sim is not None else reason
-        if studies:
+        if studies or studies_quick:
             with stage("parameter studies"):
-                studies_html, st = studies_section(page, machine, warnings)
+                studies_html, st = studies_section(page, machine, warnings,
+                                                   quick_duration=duration if studies_quick else None)
                 status["parameter-studies"] = st
             sections.append(("parameter-studies", studies_html))
         with stage("against the paper"):

@@ -9,22 +9,43 @@ import tbmdyn.studies as studies
 from tbmdyn.errors import InputError
 from tbmdyn.machine.schema import Machine
 from tbmdyn.report.html import Page, escape, fmt, html_table, unavailable
-from tbmdyn.studies import StudyResult
+from tbmdyn.studies import RunSettings, StudyResult
+from tbmdyn.studies.settings import DEFAULT_TRANSIENT
 
-__all__ = ["studies_section", "study_html"]
+__all__ = ["QUICK_REPLICATES", "quick_settings", "studies_section", "study_html"]
 
 
-def studies_section(page: Page, machine: Machine, warnings: list[str]) -> tuple[str, str]:
+QUICK_REPLICATES = 1
+"""Load seeds per case of the quick studies (``tbmdyn report --studies-quick``)."""
+
+
+def quick_settings(duration: float) -> dict:
+    """:func:`tbmdyn.studies.run_study`'s keywords of the quick studies: the fewer values of
+    ``tbmdyn study --quick``, one load seed per case, ``duration`` s of machine time per case
+    (also in the speed study) of which a third, at most the default 1 s, is the transient."""
+    return {"quick": True, "replicates": QUICK_REPLICATES,
+            "run": RunSettings(duration=duration, transient=min(DEFAULT_TRANSIENT, duration / 3.0))}
+
+
+def studies_section(page: Page, machine: Machine, warnings: list[str], *,
+                    quick_duration: float | None = None) -> tuple[str, str]:
     """The section and its status (``"ok"``, or ``"partial"`` when a study failed or does not
-    apply to the machine: its part says why and ``warnings`` gets the reason)."""
+    apply to the machine: its part says why and ``warnings`` gets the reason). With
+    ``quick_duration`` (s), the quick studies (:func:`quick_settings`), said so in the section."""
     parts = ["<p>The paper's four parameter studies (docs/model.md §11), each run on this machine.</p>"]
+    kwargs = {} if quick_duration is None else quick_settings(quick_duration)
+    if kwargs:
+        parts.append(f"<p><b>Quick studies:</b> fewer parameter values, {QUICK_REPLICATES} load seed per case and "
+                     f"{quick_duration:g} s of machine time per case, a preview: the seed spread of a finding "
+                     "is not estimated (run <code>tbmdyn report --studies</code> or <code>tbmdyn study</code> "
+                     "for the full studies).</p>")
     status = "ok"
     for name in studies.STUDIES:
         out = page.root / "studies" / name
         out.mkdir(parents=True)
         parts.append(f'<h3 id="study-{name}">Study: {name}</h3>')
         try:
-            result = studies.run_study(name, machine, out)
+            result = studies.run_study(name, machine, out, **kwargs)
         except Exception as exc:  # one failing study (or one not for this machine) does not sink the report
             reason = (f"study {name} does not apply: {exc}" if isinstance(exc, InputError)
                       else f"study {name} failed ({exc.__class__.__name__}: {exc})")
