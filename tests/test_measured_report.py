@@ -1,7 +1,7 @@
 """``tbmdyn report --measured DATA --sensors FILE`` (issue 16): the default report carries the section
 "Measured against the model".
 
-The report itself is made once, by tests/test_report.py's ``report_dir`` fixture, with the record
+The report itself is made once, by the ``shared_report`` fixture of tests/conftest.py, with the record
 of :func:`measured_files` (so that the suite makes no second report) and checked there on disk and
 in headless Chromium (``test_report_has_the_measured_section``). The record is small: three axial
 accelerometers on the cutterhead, 12 s at 1 kHz simulated with a 1 ms step (the example of

@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 import xarray as xr
 from typer.testing import CliRunner
@@ -95,13 +96,19 @@ def test_local_dask_workers_and_a_failing_task(tmp_path):
 
 
 @pytest.mark.slow
-def test_report_with_the_studies_end_to_end(tmp_path):
-    """`tbmdyn report --studies` (about a minute): the four studies' sections, figures and findings."""
-    out = tmp_path / "rep"
-    r = run("report", "-o", out, "--studies", "--duration", 1)
-    assert r.exit_code == 0, r.output
+def test_report_with_the_studies_end_to_end(shared_report):
+    """`tbmdyn report --studies-quick --duration 2` (the suite's shared report, tests/conftest.py): the
+    four studies' sections, figures and findings, each run with one load seed and 2 s per case (the
+    full `--studies` run the same section with run_study's defaults: tests/test_report.py)."""
+    out = shared_report
     html = (out / "index.html").read_text(encoding="utf-8")
+    assert "Quick studies:" in html
     for name in ("mass-ratio", "speed", "layout", "motor-shaft"):
         assert f'id="study-{name}"' in html
-        assert (out / "studies" / name / f"{name}-findings.csv").is_file()
+        findings = out / "studies" / name / f"{name}-findings.csv"
+        assert findings.is_file()
         assert f'src="studies/{name}/{name}.svg"' in html
+        # the quick settings reached the study: its own description says what it ran
+        assert f"x 1 load seed(s), {2 / 3:g} s transient, 2 s per case" in html
+        frame = pd.read_csv(out / "studies" / name / f"{name}.csv")
+        assert (frame["status"] == "done").all() and len(frame) >= 3

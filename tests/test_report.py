@@ -1,5 +1,6 @@
-"""The HTML report: generated once through the command line, then checked on disk and in a real
-headless Chromium; bad input and interruption leave no half-written report behind."""
+"""The HTML report: generated once through the command line (tests/conftest.py, shared with the other
+report tests), then checked on disk and in a real headless Chromium; bad input and interruption leave
+no half-written report behind."""
 
 from __future__ import annotations
 
@@ -65,18 +66,10 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
 
 
 @pytest.fixture(scope="module")
-def report_dir(tmp_path_factory) -> Path:
-    from test_measured_report import BAND, measured_files
-
-    out = tmp_path_factory.mktemp("report") / "out"
-    record, sensors = measured_files(out.parent)  # the measured section rides along (issue 16)
-    proc = program("report", "-o", str(out), "--duration", DURATION_S, "--export", "mat",
-                  "--measured", str(record), "--sensors", str(sensors), "--band", BAND)
-    assert proc.returncode == 0, proc.stderr
-    # not a terminal: no progress output, only the final line
-    assert proc.stderr.strip().splitlines()[-1].startswith("wrote "), proc.stderr
-    assert "report:" not in proc.stderr
-    return out
+def report_dir(shared_report: Path) -> Path:
+    """The suite's one report (tests/conftest.py ``shared_report``: through the real program, with
+    the measured section of issue 16, the ``.mat`` export and the quick studies)."""
+    return shared_report
 
 
 @pytest.fixture(scope="module")
@@ -391,16 +384,28 @@ def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
     import tbmdyn.studies as studies
     calls = []
 
-    def fake(name, machine, out_dir):
-        calls.append(name)
+    def fake(name, machine, out_dir, **kwargs):
+        calls.append((name, kwargs))
         save_figure(modal_report.campbell.plot(), out_dir, name)
         (Path(out_dir) / f"{name}.csv").write_text("a,b\n1,2\n", encoding="utf-8")
         return fake_study(name)
 
     monkeypatch.setattr(studies, "run_study", fake)
-    page = Page(tmp_path)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "quick").mkdir()
+    page = Page(tmp_path / "full")
     text, status = studies_section(page, modal_report.tbm.machine, [])
-    assert calls == list(studies.STUDIES) and status == "ok"
+    # --studies: the studies as run_study's defaults make them (every value, 3 seeds, 10 s per case)
+    assert calls == [(n, {}) for n in studies.STUDIES] and status == "ok"
+    assert "Quick studies" not in text
+    calls.clear()
+    quick_text, _ = studies_section(Page(tmp_path / "quick"), modal_report.tbm.machine, [], quick_duration=1.5)
+    # --studies-quick: tbmdyn study --quick --replicates 1 --duration 1.5 --transient 0.5 (a third)
+    assert [n for n, _ in calls] == list(studies.STUDIES)
+    for _, kwargs in calls:
+        assert kwargs["quick"] is True and kwargs["replicates"] == 1
+        assert (kwargs["run"].duration, kwargs["run"].transient_s) == (1.5, 0.5)
+    assert "Quick studies:" in quick_text and "1.5 s of machine time per case" in quick_text
     for name in studies.STUDIES:
         assert f'src="studies/{name}/{name}.svg"' in text
         assert f'id="study-{name}-findings"' in text

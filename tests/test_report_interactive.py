@@ -28,7 +28,7 @@ from tbmdyn.analysis.figures.web_modes import PHASES_DEG, web_mode_shape
 from tbmdyn.analysis.figures.web_response import web_spectra, web_time_histories
 from tbmdyn.cli import app
 from tbmdyn.model.labels import display_unit
-from tbmdyn.report import write_report
+from tbmdyn.report import pack_report
 from tbmdyn.report.interactive import to_json
 from tbmdyn.report.sections.resonance import crossing_groups
 from test_report import CHROMIUM, CHROMIUM_FLAGS, require_chromium
@@ -267,9 +267,11 @@ window.addEventListener("load", function () { setTimeout(function () {
 
 
 @pytest.fixture(scope="module")
-def single_file(tmp_path_factory) -> Path:
+def single_file(shared_report: Path, tmp_path_factory) -> Path:
+    """The suite's one report folded into one file, as ``write_report(..., single_file=True)`` folds
+    its folder (the same function; that path itself is run by ``write_report``'s example)."""
     out = tmp_path_factory.mktemp("single") / "report.html"
-    res = write_report(None, out, duration=1.0, single_file=True)
+    res = pack_report(shared_report, out)
     assert res.index == out and res.single_file and res.size_bytes == out.stat().st_size
     assert not [p for p in out.parent.iterdir() if p != out], "staging or side files left behind"
     return out

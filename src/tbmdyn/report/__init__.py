@@ -8,12 +8,12 @@ run), :mod:`.staging` (the folder, written atomically), :mod:`.html` (the page),
 :mod:`.export` (``tbmdyn.mat``), :mod:`.progress`.
 """
 
-from tbmdyn.report.build import ReportResult, write_report
+from tbmdyn.report.build import ReportResult, pack_report, write_report
 from tbmdyn.report.export import EXPORT_FORMATS
 from tbmdyn.report.html import SECTION_IDS
 from tbmdyn.report.paper import paper_comparison
 from tbmdyn.report.progress import stage_count, terminal_progress
 from tbmdyn.report.staging import REPORT_MARKER
 
-__all__ = ["EXPORT_FORMATS", "REPORT_MARKER", "SECTION_IDS", "ReportResult", "paper_comparison", "stage_count",
-           "terminal_progress", "write_report"]
+__all__ = ["EXPORT_FORMATS", "REPORT_MARKER", "SECTION_IDS", "ReportResult", "pack_report", "paper_comparison",
+           "stage_count", "terminal_progress", "write_report"]

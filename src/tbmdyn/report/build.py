@@ -49,7 +49,7 @@ from tbmdyn.report.sections.table3_fit import table3_fit_html
 from tbmdyn.report.single_file import check_single_file_target, inline_page
 from tbmdyn.report.staging import REPORT_MARKER, check_target, staging_dir, swap_into_place
 
-__all__ = ["ReportResult", "run_simulation", "write_compare_report", "write_report"]
+__all__ = ["ReportResult", "pack_report", "run_simulation", "write_compare_report", "write_report"]
 
 
 @dataclass(repr=False)
@@ -171,9 +171,14 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     Examples
     --------
     >>> import tbmdyn
-    >>> res = tbmdyn.write_report(None, getfixture("tmp_path") / "report", duration=0.5)
-    >>> res.index.name, res.sections["modal-analysis"]
-    ('index.html', 'ok')
+    >>> out = getfixture("tmp_path") / "report.html"
+    >>> res = tbmdyn.write_report(None, out, duration=0.2, single_file=True)  # one file, to mail
+    >>> res.index == out, res.single_file, res.sections["modal-analysis"]
+    (True, True, 'ok')
+    >>> [p.name for p in out.parent.iterdir()]  # no staging folder left behind
+    ['report.html']
+
+    The folder (``single_file=False``) holds the same page with its figures and data beside it.
     """
     t_start = _time.perf_counter()
     stage = _checked(progress or NullStages())
@@ -269,7 +274,7 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
             tmp_index.write_text(text, encoding="utf-8")
             os.replace(tmp_index, staging / "index.html")
         if single_file:
-            write_text_atomic(target, inline_page(text, staging), key="out_dir")
+            _write_single_file(text, staging, target)
             shutil.rmtree(staging, ignore_errors=True)
         else:
             swap_into_place(staging, target)
@@ -282,6 +287,54 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                         index=target if single_file else target / "index.html",
                         seconds=_time.perf_counter() - t_start, warnings=warnings,
                         sections=status, single_file=single_file)
+
+
+def _write_single_file(page: str, folder: Path, target: Path) -> None:
+    write_text_atomic(target, inline_page(page, folder), key="out_dir")
+
+
+def pack_report(folder: str | Path, out_file: str | Path) -> ReportResult:
+    """Fold the report folder ``folder`` (written by :func:`write_report`) into the one HTML file
+    ``out_file``, as ``write_report(..., single_file=True)`` writes it from the same results
+    (:mod:`tbmdyn.report.single_file`): a report already made goes out by mail without being
+    computed again.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A report folder (it carries :data:`~tbmdyn.report.staging.REPORT_MARKER` and ``index.html``).
+    out_file : str or Path
+        The ``.html`` file to write (new, or an earlier tbmdyn report: replaced atomically).
+
+    Returns
+    -------
+    ReportResult
+        ``single_file`` true, ``index`` the file; ``sections`` and ``warnings`` are empty (the folder
+        does not record them apart from its page, which shows both and is carried over unchanged).
+
+    Raises
+    ------
+    InputError
+        ``folder`` is not a tbmdyn report folder (key ``folder``), or ``out_file`` is not a
+        writable ``.html`` name (key ``out_dir``).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> pack_report(getfixture("tmp_path"), "mail.html")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    tbmdyn.errors.InputError: ...: folder: is not a tbmdyn report folder (no .tbmdyn-report and index.html)
+    """
+    t_start = _time.perf_counter()
+    root = Path(folder)
+    if not ((root / REPORT_MARKER).is_file() and (root / "index.html").is_file()):
+        raise InputError(f"is not a tbmdyn report folder (no {REPORT_MARKER} and index.html)",
+                         source=str(folder), key="folder")
+    target = check_single_file_target(out_file)
+    _write_single_file((root / "index.html").read_text(encoding="utf-8"), root, target)
+    return ReportResult(directory=target.parent, index=target, seconds=_time.perf_counter() - t_start,
+                        single_file=True)
 
 
 def measured_report_section(page: Page, tbm, record, band_hz: tuple[float, float]) -> str:
