@@ -41,12 +41,15 @@ from tbmdyn.model import tbm as tbm_module
 from tbmdyn.studies import table3_fit as fit_module
 from tbmdyn.studies.table3_fit import ASSUMED_RANGES, PAPER_RANGES, Table3Fit, fit_table3
 
-__all__ = ["CachedFit", "cache_root", "cached_table3_fit", "fit_key"]
+__all__ = ["KEY_MODULES", "CachedFit", "cache_root", "cached_table3_fit", "fit_document", "fit_from_document",
+           "fit_key"]
 
 FORMAT = 1
 """Version of the cache file's layout."""
 
-_SOURCES = (fit_module, calibrate_module, sensitivity_module, modal_module, system_module, tbm_module)
+KEY_MODULES = (fit_module, calibrate_module, sensitivity_module, modal_module, system_module, tbm_module)
+"""The modules whose source text is part of the key: the fit, the calibration, the sensitivity, the
+modal analysis and the model's assembly."""
 _ARRAYS = ("start", "values", "targets_hz", "fitted_hz", "sensitivity", "singular_values")
 
 
@@ -75,12 +78,13 @@ def fit_key(machine: Machine, max_evaluations: int = 400) -> str:
                  machine.model_dump_json(), repr(ASSUMED_RANGES), repr(PAPER_RANGES), str(max_evaluations)):
         h.update(part.encode())
         h.update(b"\0")
-    for module in _SOURCES:
+    for module in KEY_MODULES:
         h.update(Path(module.__file__).read_bytes())
     return h.hexdigest()[:24]
 
 
-def _to_json(fit: Table3Fit) -> dict:
+def fit_document(fit: Table3Fit) -> dict:
+    """The JSON document of ``fit`` kept in the cache (every float as the double it is)."""
     def one(c: Calibration) -> dict:
         return {"parameters": list(c.parameters), "modes": [int(m) for m in c.modes],
                 "success": bool(c.success), "message": str(c.message),
@@ -90,7 +94,7 @@ def _to_json(fit: Table3Fit) -> dict:
             "start_hz": np.asarray(fit.start_hz, float).tolist()}
 
 
-def _from_json(doc: dict, machine: Machine) -> Table3Fit | None:
+def fit_from_document(doc: dict, machine: Machine) -> Table3Fit | None:
     """The fit in ``doc``, or None when it is not a fit of the default ranges of this shape."""
     def one(d: dict, ranges) -> Calibration:
         if tuple(d["parameters"]) != tuple(r.path for r in ranges):
@@ -157,7 +161,7 @@ def cached_table3_fit(machine: Machine) -> CachedFit:
     >>> getfixture("monkeypatch").setenv("TBMDYN_CACHE_DIR", str(getfixture("tmp_path")))
     >>> m = tbmdyn.load_machine()
     >>> path = cache_root() / f"table3-{fit_key(m)}.json"
-    >>> _ = path.write_text(json.dumps(_to_json(fit_table3(m, max_evaluations=2))))  # a stand-in
+    >>> _ = path.write_text(json.dumps(fit_document(fit_table3(m, max_evaluations=2))))  # a stand-in
     >>> again = cached_table3_fit(m)
     >>> again.from_cache, again.path == path
     (True, True)
@@ -168,9 +172,9 @@ def cached_table3_fit(machine: Machine) -> CachedFit:
             doc = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             doc = None
-        fit = _from_json(doc, machine) if isinstance(doc, dict) else None
+        fit = fit_from_document(doc, machine) if isinstance(doc, dict) else None
         if fit is not None:
             return CachedFit(fit, True, path)
     fit = fit_table3(machine)
-    _keep(path, _to_json(fit))
+    _keep(path, fit_document(fit))
     return CachedFit(fit, False, path)
