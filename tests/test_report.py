@@ -386,7 +386,8 @@ def test_studies_section_embeds_what_a_study_wrote(tmp_path: Path, monkeypatch,
 
     def fake(name, machine, out_dir, **kwargs):
         calls.append((name, kwargs))
-        save_figure(modal_report.campbell.plot(), out_dir, name)
+        if not kwargs:  # the quick call below checks only what reaches run_study: no figure to draw
+            save_figure(modal_report.campbell.plot(), out_dir, name)
         (Path(out_dir) / f"{name}.csv").write_text("a,b\n1,2\n", encoding="utf-8")
         return fake_study(name)
 
