@@ -3,9 +3,12 @@
 Drawing a figure's files (matplotlib's layout, text and rasterisation: most of a report's time)
 needs nothing from the rest of the report, so :class:`FigureJobs` forks a child per figure that
 writes its files exactly as :func:`tbmdyn.style.save_figure` writes them in the parent, while the
-parent goes on with the next section; at most :attr:`FigureJobs.workers` children run at once (the
-cores this process may use, at most 4). A child that fails is redone in the parent, so the files
-are the same as a serial run's. Without ``os.fork`` (or with one core) figures are saved in place.
+parent goes on with the next section. While the parent computes, ``workers - 1`` children run at
+once (the parent keeps a core) and further figures wait in a queue instead of stopping the
+parent; once it waits (:meth:`FigureJobs.wait`), ``workers`` children run (the cores this process
+may use, at most 4). On two cores this overlaps the sections' computing with one child and ends
+with two. A child that fails is redone in the parent, so the files are the same as a serial
+run's. Without ``os.fork`` (or with one core) figures are saved in place.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class FigureJobs:
     def __init__(self, workers: int | None = None):
         self.workers = max(1, min(4, usable_cores() if workers is None else workers))
         self._running: dict[int, tuple[Figure, Path, str]] = {}
+        self._pending: list[tuple[Figure, Path, str]] = []
 
     @property
     def parallel(self) -> bool:
@@ -41,32 +45,48 @@ class FigureJobs:
         if not self.parallel:
             save_figure(fig, directory, stem)
             return
-        while len(self._running) >= self.workers - 1:  # the parent keeps one core
-            self._reap_oldest()
-        pid = os.fork()
-        if pid == 0:  # the child: write the files and leave without running the parent's cleanup
-            code = 1
-            try:
-                save_figure(fig, directory, stem)
-                code = 0
-            finally:
-                os._exit(code)
-        self._running[pid] = (fig, directory, stem)
+        self._pending.append((fig, directory, stem))
+        self._collect_finished()
+        self._launch(self.workers - 1)  # the parent keeps one core while it computes
 
-    def _reap_oldest(self) -> None:
-        pid = next(iter(self._running))
-        _, status = os.waitpid(pid, 0)  # only our own children: never another library's
+    def _launch(self, limit: int) -> None:
+        while self._pending and len(self._running) < limit:
+            fig, directory, stem = self._pending.pop(0)
+            pid = os.fork()
+            if pid == 0:  # the child: write the files and leave without running the parent's cleanup
+                code = 1
+                try:
+                    save_figure(fig, directory, stem)
+                    code = 0
+                finally:
+                    os._exit(code)
+            self._running[pid] = (fig, directory, stem)
+
+    def _finished(self, pid: int, status: int) -> None:
         fig, directory, stem = self._running.pop(pid)
         if os.waitstatus_to_exitcode(status) != 0:  # failed or killed: draw it here
             save_figure(fig, directory, stem)
 
+    def _collect_finished(self) -> None:
+        for pid in list(self._running):
+            done, status = os.waitpid(pid, os.WNOHANG)  # only our own children: never another library's
+            if done:
+                self._finished(pid, status)
+
+    def _reap_oldest(self) -> None:
+        pid = next(iter(self._running))
+        _, status = os.waitpid(pid, 0)
+        self._finished(pid, status)
+
     def wait(self) -> None:
-        """Wait for every child; a failed figure is saved here (its error raised)."""
-        while self._running:
+        """Wait for every child and queued figure; a failed figure is saved here (its error raised)."""
+        while self._pending or self._running:
+            self._launch(self.workers)  # the parent only waits now: every core draws
             self._reap_oldest()
 
     def abandon(self) -> None:
-        """Stop the children (the report is being abandoned): kill and collect them."""
+        """Stop the children (the report is being abandoned): kill and collect them; drop the queue."""
+        self._pending.clear()
         for pid in list(self._running):
             try:
                 os.kill(pid, 9)
