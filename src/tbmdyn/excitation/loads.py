@@ -382,6 +382,8 @@ class CutterLoads:
 
     def _run(self, t: np.ndarray, fluctuate: bool) -> BodyLoads:
         t = np.ascontiguousarray(t, dtype=float).reshape(-1)
+        if not t.flags.writeable:  # one numba specialization of the kernel for all callers
+            t = t.copy()
         nt = t.size
         center = np.empty((nt, 6))
         splits = np.empty((nt, self.n_splits, 3))

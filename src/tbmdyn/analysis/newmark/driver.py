@@ -276,6 +276,8 @@ def _exponential_rows(m: SystemModel, b: int, z: np.ndarray, a: np.ndarray, fpre
     cache, mesh = m.cache, m.mesh
     if mesh is None:
         g, phase, duty, freq, te_amp = np.zeros((0, m.n)), np.zeros(0), np.zeros(0), 0.0, 0.0
+        for arr in (g, phase, duty):  # read-only as a mesh's arrays: one numba specialization of the kernel
+            arr.setflags(write=False)
     else:
         g, phase, duty, freq, te_amp = mesh.vectors, mesh.phase, mesh.duty, mesh.frequency_hz, mesh.te_amplitude
     k = k_lo

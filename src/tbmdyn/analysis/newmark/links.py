@@ -63,8 +63,15 @@ class LinkProbe:
         g = mesh.vectors[:m] if m else np.zeros((0, self.stiffness.shape[1]))
         k_mean = mesh.k_mean[:m] if m else np.zeros(0)
         preload = mesh.preload[:m] if m else np.zeros(0)
-        return (*_csr(self.stiffness), *_csr(self.damping), *_csr(g), np.ascontiguousarray(k_mean),
-                np.ascontiguousarray(preload), *_csr(weights.T))
+        return (*_csr(self.stiffness), *_csr(self.damping), *_csr(g), _writeable(k_mean),
+                _writeable(preload), *_csr(weights.T))
+
+
+def _writeable(a: np.ndarray) -> np.ndarray:
+    """``a`` as a writeable C array (a copy if it is read-only, as a mesh's arrays are): one numba
+    specialization of :func:`link_block` for every caller (each one compiles anew on a cold cache)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a if a.flags.writeable else a.copy()
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
@@ -149,9 +156,9 @@ class LinkRecorder:
         if not rows:
             return
         m = self.arrays[9].shape[0]  # meshes with a weight (k_mean)
-        ks = np.zeros((rows, 0)) if kstep is None or m == 0 else np.ascontiguousarray(kstep[:, :m])
+        ks = np.zeros((rows, 0)) if kstep is None or m == 0 else _writeable(kstep[:, :m])
         use_te = te is not None and te.shape[0] > 0 and m > 0
-        te_rows = np.ascontiguousarray(te[:, :m]) if use_te else np.zeros((rows, 0))
+        te_rows = _writeable(te[:, :m]) if use_te else np.zeros((rows, 0))
         if self.every_step:  # the output rows are the record: straight into them
             f = self.out[first_step : first_step + rows]
             every = self.n_steps + 1  # (statistics into the one unused block)
