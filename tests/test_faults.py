@@ -62,7 +62,10 @@ def finish(proc, timeout=300):
             proc.wait(timeout=10)
         os.killpg(proc.pid, signal.SIGKILL)
         err_f.seek(0)
-        pytest.fail(f"the command hung for {timeout} s: {err_f.read()[-4000:]}")
+        # the threads' stacks, not the list of extension modules faulthandler writes after them (a
+        # hang of the report's second run at load 13 showed only that list)
+        where = err_f.read().split("\nExtension modules:")[0]
+        pytest.fail(f"the command hung for {timeout} s: {where[-4000:]}")
     out_f.seek(0)
     err_f.seek(0)
     out, err = out_f.read(), err_f.read()
@@ -221,7 +224,7 @@ def test_kill_report_at_a_random_instant(tmp_path, sig, seed):
         proc = start(["report", "-o", rep, "--duration", "0.3"], tmp_path)
         assert wait_for(lambda: not set(stale) & set(temp_files(tmp_path)), 120)
         os.kill(proc.pid, signal.SIGINT)
-        rc, _, err = finish(proc, timeout=180)
+        rc, _, err = finish(proc)  # the bound of a slow run (finish): 180 s failed once at load 13, cold cache
         check_exit(rc, err, signal.SIGINT)
         assert temp_files(tmp_path) == []
 
