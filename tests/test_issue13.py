@@ -33,7 +33,12 @@ def run(*args):
     return runner.invoke(app, [str(a) for a in args])
 
 
-def cli(*args, cwd=None, timeout=120, env=None):
+HANG_S = 300
+"""Bound of a real program's run: it tells a hang (a FIFO or /dev/zero read, an evaluated 10**10**10:
+never returns) from a fresh interpreter's slow start on a loaded machine (more than 60 s at load 18)."""
+
+
+def cli(*args, cwd=None, timeout=HANG_S, env=None):
     """The real ``tbmdyn`` program in a subprocess."""
     full_env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), **(env or {})}
     return subprocess.run([sys.executable, "-m", "tbmdyn", *map(str, args)], capture_output=True, text=True,
@@ -70,15 +75,17 @@ def test_1_store_refuses_another_case_list_and_keeps_every_case(tmp_path):
 
 @pytest.mark.parametrize("value", ["10**10**10 kg", "1/0 kg", "2*3 kg", "(1e300)**9 kg", "1 kg**999999999"])
 def test_2_unit_arithmetic_is_refused_at_once(value):
-    t0 = time.perf_counter()
+    # CPU time of this process, not wall time: an evaluated 10**10**10 burns CPU (the defect), while
+    # other processes on a loaded machine only stretch the wall clock (a flaky bound)
+    t0 = time.process_time()
     one_line_error(run("params", "--json", "--set", f'cutterhead.split_mass="{value}"'), "split_mass")
-    assert time.perf_counter() - t0 < 5
+    assert time.process_time() - t0 < 5
 
 
 def test_2_hang_value_in_a_machine_file_returns(tmp_path):
     cfg = tmp_path / "m.toml"
     cfg.write_text('[cutterhead]\nsplit_mass = "10**10**10 kg"\n', encoding="utf-8")
-    err = one_line(cli("params", "--json", "-c", cfg, timeout=60), 2)
+    err = one_line(cli("params", "--json", "-c", cfg), 2)
     assert "arithmetic is not evaluated" in err
 
 
@@ -125,7 +132,7 @@ def test_4_markup_in_a_sweep_value_is_printed_literally(tmp_path):
 
 def test_5_unreachable_scheduler_is_exit_2_one_line(tmp_path):
     proc = cli("sweep", "-o", tmp_path / "s.nc", "--vary", "operation.speed_rpm=4,5", "--metric", "freq:2",
-               "--scheduler", "tcp://127.0.0.1:1", env={"TBMDYN_DASK_TIMEOUT": "3"}, timeout=90)
+               "--scheduler", "tcp://127.0.0.1:1", env={"TBMDYN_DASK_TIMEOUT": "3"})
     assert "--scheduler" in one_line(proc, 2)
 
 
@@ -164,12 +171,12 @@ def test_6_an_interrupt_inside_a_deferred_section_is_raised_after_it():
 # --- 7. unbounded memory and time ------------------------------------------------------------
 
 def test_7_huge_grid_is_refused_at_once(tmp_path):
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: building 10**9 cases burns it, a loaded machine does not
     one_line_error(run("sweep", "-o", tmp_path / "s.nc", "--vary", "operation.speed_rpm=1:2:1000000000"),
                    "--vary", "100000")
     one_line_error(run("sweep", "-o", tmp_path / "s.nc", "--vary", "operation.speed_rpm=1:2:1000",
                        "--vary", "drive.pinion_mass=100:200:1000"), "100000")
-    assert time.perf_counter() - t0 < 10
+    assert time.process_time() - t0 < 10
 
 
 @pytest.mark.parametrize("spacing", ["1e-7", "1e-5"])
@@ -181,7 +188,7 @@ def test_7_devices_fifos_and_directories_are_refused_at_once(tmp_path):
     fifo = tmp_path / "fifo.toml"
     os.mkfifo(fifo)
     for path in ("/dev/zero", fifo, tmp_path):
-        one_line(cli("params", "-c", path, timeout=30), 2)
+        one_line(cli("params", "-c", path), 2)
 
 
 # --- 8. exit 2 after replacing the output ----------------------------------------------------
@@ -300,7 +307,7 @@ def test_10_usage_errors_are_one_line(args):
 
 
 def test_10_usage_errors_of_the_program_are_one_line():
-    one_line(cli("simulate", "--bogus", timeout=60), 2)
+    one_line(cli("simulate", "--bogus"), 2)
 
 
 def test_10_machine_file_with_a_bom_is_accepted(tmp_path):

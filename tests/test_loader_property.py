@@ -67,13 +67,13 @@ FILES = st.one_of(
 def check_load(tmp_path, text: str):
     path = tmp_path / "m.toml"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: a hanging evaluation burns it; other processes' load does not
     try:
         load_machine(path)
     except InputError as exc:
         assert "\n" not in exc.message, exc.message
         assert len(exc.message) < 2000
-    assert time.perf_counter() - t0 < 5, text
+    assert time.process_time() - t0 < 5, text
     return path
 
 
