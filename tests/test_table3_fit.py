@@ -18,10 +18,11 @@ def default_fit():
     return machine, fit_table3(machine)
 
 
-def _paired_frequencies(machine, fitted, values, modes):
+def _paired_frequencies(machine, fitted, values, modes, start=None):
     """The fitted machine's frequencies of the starting machine's modes ``modes``, paired by the
-    largest mass-weighted MAC (an independent pairing from the one the fit follows)."""
-    start = api.modal(machine)
+    largest mass-weighted MAC (an independent pairing from the one the fit follows); ``start``: the
+    starting machine's ``api.modal``, if already computed (it depends on ``machine`` alone)."""
+    start = api.modal(machine) if start is None else start
     other = api.modal(with_parameters(machine, dict(zip(fitted, values, strict=True)))).modes
     M = start.tbm.matrices.M
     a, b = start.modes.shapes, other.shapes
@@ -31,8 +32,9 @@ def _paired_frequencies(machine, fitted, values, modes):
 
 def test_residuals_are_those_of_the_fitted_machine(default_fit):
     machine, fit = default_fit
+    start = api.modal(machine)
     for part in (fit.assumed, fit.paper):
-        f = _paired_frequencies(machine, part.parameters, part.values, part.modes)
+        f = _paired_frequencies(machine, part.parameters, part.values, part.modes, start)
         # the fit and this check take the same eigenvalues; only the pairing differs
         np.testing.assert_allclose(f, part.fitted_hz, rtol=1e-9)
         np.testing.assert_allclose(part.residuals, f / np.array([t.frequency_hz for t in TABLE3_TARGETS]) - 1,
@@ -57,10 +59,11 @@ def test_unmoved_row_is_unmoved_at_every_corner_of_the_ranges(default_fit):
     fixed = fit.unmoved_rows()
     assert 32.0 in fixed  # the second gear-class mode is a motor mode: only the motor inertia/shaft set it
     k = fit.assumed.modes[[t.frequency_hz for t in TABLE3_TARGETS].index(32.0)]
-    f0 = api.modal(machine).modes.frequencies_hz[k]
+    start = api.modal(machine)  # one modal analysis of the starting machine for all 12 corners
+    f0 = start.modes.frequencies_hz[k]
     for r in ASSUMED_RANGES:
         for value in (r.low, r.high):
-            f = _paired_frequencies(machine, (r.path,), (value,), (k,))[0]
+            f = _paired_frequencies(machine, (r.path,), (value,), (k,), start)[0]
             assert abs(f / f0 - 1) < 0.05, (r.path, value)
 
 
