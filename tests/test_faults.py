@@ -425,3 +425,26 @@ def test_sigkill_while_storing_cases_loses_only_the_case_in_flight(tmp_path, see
     assert acked <= len(done) <= acked + 1 and (done == np.arange(len(done))).all()
     np.testing.assert_array_equal(ds["freq_1"].values[done], done / 3)  # exact: JSON keeps float64
     assert (ds["status"].values[len(done):] == "pending").all()
+
+
+def test_an_interrupt_wrapped_while_a_class_is_built_is_an_interrupt(capsys):
+    """The failure `test_interrupt_while_starting_is_one_line` found in a fresh-clone run: a SIGINT
+    that lands while pydantic builds the machine schema's class on first import reaches the command
+    as Python 3.11's RuntimeError("Error calling __set_name__ …") with the interrupt as its cause. It
+    must end as an interrupt (one line, 130), not as an internal error (1)."""
+    import typer
+
+    from tbmdyn.cli.frame import guarded
+
+    class Trips:
+        def __set_name__(self, owner, name):
+            raise KeyboardInterrupt
+
+    @guarded
+    def command():
+        type("Machine", (), {"field": Trips()})  # 3.11 wraps the interrupt; 3.12+ passes it through
+
+    with pytest.raises(typer.Exit) as stop:
+        command()
+    assert stop.value.exit_code == 130
+    assert capsys.readouterr().err == "tbmdyn: error: interrupted\n"

@@ -21,9 +21,16 @@ from tbmdyn.files import install_signal_handlers  # noqa: E402
 install_signal_handlers()
 try:
     from tbmdyn.cli import main
-except KeyboardInterrupt as exc:  # interrupted while starting: nothing was written
+except BaseException as exc:  # interrupted while starting: nothing was written
+    # Python 3.11 wraps an interrupt raised while a class is built in a RuntimeError: look behind it
+    link, seen = exc, set()
+    while link is not None and not isinstance(link, KeyboardInterrupt) and id(link) not in seen:
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    if not isinstance(link, KeyboardInterrupt):
+        raise
     sys.stderr.write("tbmdyn: error: interrupted\n")
     sys.stderr.flush()
-    os._exit(getattr(exc, "exit_code", 130))
+    os._exit(getattr(link, "exit_code", 130))
 
 main()

@@ -89,6 +89,35 @@ def fail(message: str, code: int) -> None:
     raise typer.Exit(code)
 
 
+def interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt an exception wraps, if any: Python 3.11 turns an interrupt raised while a class
+    is built (``__set_name__``, e.g. during a pydantic model's first import) into a RuntimeError
+    whose cause is the interrupt."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return link
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return None
+
+
+def interrupted(exc: KeyboardInterrupt) -> None:
+    """End the command after an interrupt: one line, exit 128 + the signal (130 for Ctrl-C)."""
+    from tbmdyn.files import clear_interrupt
+
+    clear_interrupt()
+    code = getattr(exc, "exit_code", 130)
+    sys.stderr.write("tbmdyn: error: interrupted\n")
+    if STATE["main"]:  # the outputs are settled (old ones intact): end now, wait for no thread
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(code)
+    raise typer.Exit(code) from None
+
+
 def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Turn InputError into exit 2 with one line, any other failure into exit 1."""
 
@@ -101,20 +130,13 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
         except InputError as exc:
             fail(cli_message(exc), 2)
         except KeyboardInterrupt as exc:
-            from tbmdyn.files import clear_interrupt
-
-            clear_interrupt()
-            code = getattr(exc, "exit_code", 130)
-            sys.stderr.write("tbmdyn: error: interrupted\n")
-            if STATE["main"]:  # the outputs are settled (old ones intact): end now, wait for no thread
-                with contextlib.suppress(Exception):
-                    sys.stdout.flush()
-                    sys.stderr.flush()
-                os._exit(code)
-            raise typer.Exit(code) from None
+            interrupted(exc)
         except Exception as exc:
             from tbmdyn.files import disk_full
 
+            cause = interrupt_behind(exc)
+            if cause is not None:
+                interrupted(cause)
             if disk_full(exc):
                 fail("disk full: no space left on the output's file system (free some space or write "
                       "elsewhere); earlier outputs are unchanged", 2)
