@@ -17,10 +17,9 @@ Every batched result is checked bitwise against the separate runs. Run alone:
 
 from __future__ import annotations
 
-import math
-import time
-
 import numpy as np
+
+from benchmarks.common import best_of, default_mesh
 
 DT = 1e-4
 OUTPUT_EVERY = 10
@@ -44,22 +43,12 @@ def _system(tbm):
     from tbmdyn.analysis.response import speed_loop_matrices
 
     C, K = speed_loop_matrices(tbm)
-    drive = tbm.machine.drive
     x_s = np.linalg.lstsq(K, np.full(K.shape[0], 1e3), rcond=None)[0]
-    mesh = nm.MeshVariation.rectangular(
-        tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=tbm.derived.mesh_frequency_hz,
-        contact_ratio=tbm.derived.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
-        phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s)
-    return nm.BatchSystem(tbm.matrices.M, C, K, mesh)
+    return nm.BatchSystem(tbm.matrices.M, C, K, default_mesh(tbm, x_s))
 
 
 def _best(fn, repeats: int = REPEATS):
-    best, out = math.inf, None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+    return best_of(fn, repeats)
 
 
 def _same(a, b) -> bool:

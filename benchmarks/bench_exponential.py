@@ -16,10 +16,9 @@ Run alone: ``python -m benchmarks.bench_exponential``.
 
 from __future__ import annotations
 
-import math
-import time
-
 import numpy as np
+
+from benchmarks.common import best_of, default_time_domain
 
 DT = 1e-4
 STEPS = 40_000
@@ -28,30 +27,13 @@ BOUND_FRACTION = 1.0 / 12.0
 
 
 def _setup():
-    from tbmdyn.analysis import newmark as nm
-    from tbmdyn.analysis.response import speed_loop_matrices
-    from tbmdyn.api import build, load_machine
-
-    tbm = build(load_machine())
-    C, K = speed_loop_matrices(tbm)
-    f = np.full(K.shape[0], 1e3)
-    x_s = np.linalg.solve(K, f)
-    drive = tbm.machine.drive
-    mesh = nm.MeshVariation.rectangular(
-        tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=tbm.derived.mesh_frequency_hz,
-        contact_ratio=tbm.derived.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
-        phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s)
+    tbm, C, K, _, mesh = default_time_domain()
     force = np.tile(np.sin(np.arange(64) * 0.1) * 1e3, (STEPS + 1, 1))
     return tbm.matrices.M, C, K, mesh, force
 
 
 def _best(fn) -> float:
-    best = math.inf
-    for _ in range(REPEATS):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+    return best_of(fn, REPEATS)[0]
 
 
 def run() -> list[dict]:

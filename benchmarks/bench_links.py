@@ -15,10 +15,9 @@ Run alone: ``python -m benchmarks.bench_links``.
 
 from __future__ import annotations
 
-import math
-import time
-
 import numpy as np
+
+from benchmarks.common import best_of, default_time_domain
 
 DT = 1e-4
 STEPS = 60_000
@@ -26,32 +25,16 @@ REPEATS = 3
 
 
 def _setup():
-    from tbmdyn.analysis import newmark as nm
     from tbmdyn.analysis.link_data import link_probe, select_link_loads
-    from tbmdyn.analysis.response import speed_loop_matrices
-    from tbmdyn.api import build, load_machine
 
-    tbm = build(load_machine())
-    C, K = speed_loop_matrices(tbm)
-    f = np.full(K.shape[0], 1e3)
-    x_s = np.linalg.solve(K, f)
-    drive = tbm.machine.drive
-    mesh = nm.MeshVariation.rectangular(
-        tbm.mesh_vectors, tbm.mesh_stiffness, frequency_hz=tbm.derived.mesh_frequency_hz,
-        contact_ratio=tbm.derived.contact_ratio, ratio_low_high=drive.mesh_stiffness_ratio,
-        phase=tbm.mesh_phases, preload=tbm.mesh_vectors @ x_s)
+    tbm, C, K, x_s, mesh = default_time_domain()
     probe = link_probe(tbm, select_link_loads(tbm, ["*"]), x_s)
     force = np.tile(np.sin(np.arange(64) * 0.1) * 1e3, (STEPS + 1, 1))
     return tbm, C, K, mesh, probe, force
 
 
 def _best(fn) -> float:
-    best = math.inf
-    for _ in range(REPEATS):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+    return best_of(fn, REPEATS)[0]
 
 
 def run() -> list[dict]:

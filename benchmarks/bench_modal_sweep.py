@@ -20,17 +20,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.common import best_of
+
 N_CASES = 1000
 METRICS = ["freq:2", "freq:9", "freq:20"]
 
 
 def _best(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+    return best_of(fn, repeats)[0]
 
 
 def run() -> list[dict]:

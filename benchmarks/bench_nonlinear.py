@@ -23,9 +23,9 @@ Run alone: ``python -m benchmarks.bench_nonlinear``.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+
+from benchmarks.common import best_of
 
 DT = 1e-4
 STEPS = 20000
@@ -63,12 +63,7 @@ def _setup_roller():
 
 
 def _best(fn, repeats=3):
-    best, out = np.inf, None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+    return best_of(fn, repeats)
 
 
 def run() -> list[dict]:

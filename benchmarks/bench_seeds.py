@@ -17,10 +17,9 @@ against 8 ``tbmdyn.simulate`` calls (the loads are generated seed by seed either
 
 from __future__ import annotations
 
-import math
-import time
-
 import numpy as np
+
+from benchmarks.common import best_of
 
 DT = 1e-4
 OUTPUT_EVERY = 10
@@ -39,12 +38,7 @@ def _system():
 
 
 def _best(fn, repeats: int = REPEATS):
-    best, out = math.inf, None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+    return best_of(fn, repeats)
 
 
 def _worst_relative(res, refs) -> float:
