@@ -18,6 +18,7 @@ import pandas as pd
 import scipy.linalg as sla
 
 from tbmdyn.display import ResultDisplay, fmt
+from tbmdyn.model.eigen import canonical_repeated_modes, generic_form
 from tbmdyn.model.labels import (
     GROUP_NAMES,
     MOTION_CLASSES,
@@ -124,9 +125,10 @@ class ModalResult(ResultDisplay):
                 turning = "drive rotation" if tbm else "rotation"
                 labels.append("rigid body: " + (turning if by_class[k, 0] > 0.5 else "free"))
                 continue
-            motion = MOTION_CLASSES[int(np.argmax(by_class[k]))]
+            # rounded: a repeated mode can split its energy exactly in half, and rounding must not pick
+            motion = MOTION_CLASSES[int(np.argmax(np.round(by_class[k], 9)))]
             row = by_group.iloc[k].to_numpy()
-            order = np.argsort(row)[::-1]
+            order = np.argsort(-np.round(row, 9), kind="stable")
             main = [names[i] for i in order[:3] if row[i] >= 0.2] or [names[order[0]]]
             labels.append(f"{motion}: " + ", ".join(GROUP_NAMES.get(g, g) if tbm else g for g in main))
         return tuple(labels)
@@ -224,6 +226,18 @@ class ModalResult(ResultDisplay):
         return out
 
 
+def kinetic_energy_forms(M: np.ndarray, dofs: tuple[str, ...]) -> list:
+    """The forms that make repeated modes unique (:mod:`tbmdyn.model.eigen`): the kinetic energy of
+    each motion class in :data:`MOTION_CLASSES` order, so a repeated pair of a torsional and a
+    lateral motion comes out as the most torsional mode first, whatever basis LAPACK returned;
+    then :func:`tbmdyn.model.eigen.generic_form` for what the classes leave tied."""
+    def class_energy(weight: np.ndarray):
+        S = 0.5 * (weight[:, None] * M + M * weight[None, :])
+        return lambda V: V.T @ S @ V
+    classes = np.array([motion_class(label) for label in dofs])
+    return [*(class_energy((classes == c).astype(float)) for c in MOTION_CLASSES), generic_form(M)]
+
+
 def modal_analysis(matrices: Matrices, *, structure: RigidStructure | None = None) -> ModalResult:
     """All natural frequencies and mass-normalized modes of ``matrices`` (M, K).
 
@@ -233,6 +247,7 @@ def modal_analysis(matrices: Matrices, *, structure: RigidStructure | None = Non
     M, K = matrices.M, matrices.K
     w2, phi = sla.eigh(K, M)
     rigid = rigid_flags(w2, matrices.G, structure=structure)  # from the null space of G, not the size of w2
+    phi = canonical_repeated_modes(w2, phi, kinetic_energy_forms(M, matrices.dofs), rigid_count=int(rigid.sum()))
     # eigh returns M-orthonormal vectors; fix the sign so the largest component is positive
     big = np.argmax(np.abs(phi), axis=0)
     phi = phi * np.sign(phi[big, np.arange(phi.shape[1])])
