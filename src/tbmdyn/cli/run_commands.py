@@ -204,7 +204,8 @@ SeedOpt = Annotated[int | None, typer.Option("--seed", help="base seed of the lo
 
 @app.command()
 @guarded
-def sweep(output: Annotated[Path, typer.Option("--output", "-o", help="store, a NetCDF file (.nc)")],
+def sweep(output: Annotated[str, typer.Option("--output", "-o", help="store, a NetCDF file (.nc): a path or an "
+                                                "fsspec URL (s3://bucket/s.nc)")],
           vary: Annotated[list[str] | None, typer.Option("--vary", help="PATH=V1,V2,... or PATH=START:STOP:N; "
                                                          "repeatable (Cartesian grid)")] = None,
           cases: Annotated[Path | None, typer.Option("--cases", help="CSV of cases: one column per "

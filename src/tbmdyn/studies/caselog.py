@@ -62,9 +62,13 @@ class CaseLog:
 
     def append(self, record: dict[str, Any]) -> None:
         """Append one finished case (one line, one ``write``); a full disk is an InputError."""
+        self.append_many([record])
+
+    def append_many(self, records: Sequence[dict[str, Any]]) -> None:
+        """Append finished cases, one line each, in one ``write``; a full disk is an InputError."""
         if self._fd is None:
             raise ValueError("the case log is closed")
-        line = (json.dumps(record, separators=(",", ":")) + "\n").encode()
+        line = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in records).encode()
         try:
             written = os.write(self._fd, line)
         except OSError as exc:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import json
+import math
 import os
 import socket
 import time
@@ -36,8 +37,8 @@ from tbmdyn.studies.metrics import (
 from tbmdyn.studies.modal_fast import fast_frequencies
 from tbmdyn.studies.settings import DEFAULT_TRANSIENT
 
-__all__ = ["BATCH_CASES", "SEED_BATCH", "Evaluator", "evaluate_case", "evaluate_cases", "evaluate_seeds",
-           "iter_batched", "run_case_task"]
+__all__ = ["BATCH_CASES", "CHUNK_MODAL", "CHUNK_TASKS", "SEED_BATCH", "Evaluator", "evaluate_case", "evaluate_cases",
+           "evaluate_seeds", "iter_batched", "run_case_task", "run_chunk_task", "task_chunks"]
 
 SEED_BATCH = 64
 """In this process, up to this many cases that differ only in their load seed are integrated together
@@ -46,6 +47,13 @@ SEED_BATCH = 64
 BATCH_CASES = 8
 """In this process, up to this many pending cases whose machines have the same loads (and seed,
 duration and step) are integrated together (:func:`tbmdyn.analysis.response.simulate_models`)."""
+
+CHUNK_TASKS = 256
+"""A sweep on a Dask cluster sends its pending cases as about this many tasks (:func:`task_chunks`)."""
+CHUNK_MODAL = (16, 128)
+"""Fewest and most cases in one Dask task when every metric is ``freq:`` (a case costs a few ms: one
+task per case would cost more in scheduling, pickling and fetching its result than the case)."""
+
 
 def _modal_values(machine: Machine, metrics: Sequence[Metric]) -> dict[str, float]:
     """The ``freq:`` metrics of ``metrics`` from :func:`tbmdyn.api.modal`."""
@@ -273,6 +281,29 @@ def _run_seed_group(group: list[dict[str, Any]]) -> Iterator[dict[str, Any]]:
     for p, vals in zip(group, values, strict=True):
         yield {"index": p["index"], "key": p["key"], "status": "done", "error": "", "worker": worker,
                "values": {k: float(v) for k, v in vals.items()}, "elapsed_s": elapsed}
+
+
+def task_chunks(payloads: Sequence[dict[str, Any]], tasks: int = CHUNK_TASKS) -> list[list[dict[str, Any]]]:
+    """The payloads in consecutive chunks, one Dask task each (:func:`run_chunk_task`).
+
+    About ``tasks`` chunks, each of :data:`CHUNK_MODAL` cases for a modal sweep (within its bounds) and at most
+    :data:`SEED_BATCH` for a time sweep (inside a chunk :func:`iter_batched` integrates the
+    replicates of a case, and cases sharing their loads, together). The scheduler's round trip and the base
+    machine's pickling (one copy per chunk: the payloads of a chunk share one base object) are paid
+    once per chunk, not per case; a worker that dies loses at most the chunks it held.
+    """
+    if not payloads:
+        return []
+    modal = all(parse_metric(m).modal for m in payloads[0]["metrics"]) and payloads[0].get("evaluator") is None
+    least, most = CHUNK_MODAL if modal else (1, SEED_BATCH)
+    size = max(least, min(most, math.ceil(len(payloads) / max(1, tasks))))
+    return [list(payloads[i:i + size]) for i in range(0, len(payloads), size)]
+
+
+def run_chunk_task(payloads: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The results of a chunk of case payloads (:func:`iter_batched` in this process: a worker's
+    task); never raises, a failure is the case's own ``failed`` result."""
+    return list(iter_batched(payloads))
 
 
 def iter_batched(payloads: Sequence[dict[str, Any]]) -> Iterator[dict[str, Any]]:

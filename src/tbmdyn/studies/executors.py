@@ -142,6 +142,8 @@ DASK_TIMEOUT_ENV = "TBMDYN_DASK_TIMEOUT"
 """Seconds a Dask cluster may have no worker (never started, or all lost) before the sweep ends
 with one line (default :data:`DASK_TIMEOUT`); also the connection timeout."""
 DASK_TIMEOUT = 60.0
+POLL_S = 0.05
+"""s between two looks for finished Dask tasks when none was ready."""
 
 
 def _dask_timeout() -> float:
@@ -250,7 +252,7 @@ def iter_dask(task: Task, payloads: Sequence[Payload], *, scheduler: str | None,
 
         ready = as_completed(list(futures), loop=client.loop)
         left = len(futures)
-        idle_since = time.monotonic()
+        idle_since = checked = time.monotonic()
         try:
             while left:
                 got = False
@@ -273,9 +275,12 @@ def iter_dask(task: Task, payloads: Sequence[Payload], *, scheduler: str | None,
                 if got:
                     idle_since = time.monotonic()
                     continue
-                time.sleep(0.5)
+                time.sleep(POLL_S)
                 if client.status != "running" or client.scheduler_comm is None:
                     raise lost()
+                if time.monotonic() < checked + 1.0:  # the scheduler asked about its workers once a second
+                    continue
+                checked = time.monotonic()
                 try:
                     n_workers = len(client.scheduler_info().get("workers", {}))
                 except Exception as exc:

@@ -38,6 +38,7 @@ from tbmdyn.files import atomic_path
 from tbmdyn.studies.caselog import CONSOLIDATE_S, CaseLog, case_record, new_token, read_log
 from tbmdyn.studies.cases import Case, toml_value
 from tbmdyn.studies.metrics import Metric, cf_name
+from tbmdyn.studies.store_url import UrlStore, is_url, local_path
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -124,7 +125,7 @@ class StoreTable:
     """UDUNITS unit of each varied parameter (:func:`parameter_units`)."""
     token: str = ""
     """The generation of the last whole write (the ``case_log`` attribute; its log names it)."""
-    log: CaseLog | None = field(default=None, repr=False)
+    log: CaseLog | UrlStore | None = field(default=None, repr=False)
     next_write: float = 0.0
     """``time.monotonic()`` after which :meth:`record` writes the store whole again."""
 
@@ -172,39 +173,55 @@ class StoreTable:
             data[name] = (*data[name][:2], attrs)
         return xr.Dataset(data, coords=coords, attrs={"Conventions": CF_CONVENTIONS, **self.attrs})
 
-    def _write_whole(self, path: Path) -> float:
+    def _write_whole(self, path: Path | UrlStore) -> float:
         start = time.perf_counter()
         self.token = new_token()
         ds = self.dataset()
         ds.attrs["case_log"] = self.token
-        with atomic_path(path) as tmp:
-            ds.to_netcdf(tmp, engine="scipy", format="NETCDF3_64BIT")
+        if isinstance(path, UrlStore):
+            path.write_dataset(ds, self.token)
+        else:
+            with atomic_path(path) as tmp:
+                ds.to_netcdf(tmp, engine="scipy", format="NETCDF3_64BIT")
         return time.perf_counter() - start
 
-    def write(self, path: Path) -> None:
-        """Write the whole store (a new generation), then start its empty case log."""
+    def write(self, path: Path | UrlStore) -> None:
+        """Write the whole store (a new generation), then start its empty case log (a local path:
+        a file beside it; a :class:`~tbmdyn.studies.store_url.UrlStore`: objects beside it)."""
         cost = self._write_whole(path)
         if self.log is not None:
             self.log.close()
-        self.log = CaseLog(path, self.token)
+        self.log = path if isinstance(path, UrlStore) else CaseLog(path, self.token)
         self.next_write = time.monotonic() + max(CONSOLIDATE_S, 20.0 * cost)
 
-    def record(self, path: Path, i: int, *, status: str, error: str, worker: str, elapsed_s: float, run: int,
-               values: dict[str, float]) -> None:
+    def record(self, path: Path | UrlStore, i: int, *, status: str, error: str, worker: str, elapsed_s: float,
+               run: int, values: dict[str, float]) -> None:
         """Case ``i`` finished: keep it in memory and append it to the log (one line; the store is
         written whole at most every :data:`~tbmdyn.studies.caselog.CONSOLIDATE_S`)."""
+        self.record_many(path, [{"index": i, "status": status, "error": error, "worker": worker,
+                                 "elapsed_s": elapsed_s, "values": values}], run=run)
+
+    def record_many(self, path: Path | UrlStore, results: Sequence[dict[str, Any]], *, run: int) -> None:
+        """Cases that finished together (a task's results: ``index``, ``status``, ``error``,
+        ``worker``, ``elapsed_s``, ``values``): kept in memory and appended to the log in one write."""
         if self.log is None:
             raise ValueError("write the store before recording cases")
-        self.status[i], self.error[i], self.worker[i] = status, error, worker
-        self.elapsed[i], self.run[i] = float(elapsed_s), int(run)
-        row = [float(values.get(m.text, math.nan)) for m in self.metrics]
-        for m, v in zip(self.metrics, row, strict=True):
-            self.values[m.text][i] = v
-        self.log.append(case_record(i, self.cases[i].key, status, error, worker, elapsed_s, run, row))
+        records = []
+        for res in results:
+            i = int(res["index"])
+            self.status[i], self.error[i], self.worker[i] = res["status"], res["error"], res.get("worker", "")
+            self.elapsed[i], self.run[i] = float(res.get("elapsed_s", math.nan)), int(run)
+            row = [float(res["values"].get(m.text, math.nan)) for m in self.metrics]
+            for m, v in zip(self.metrics, row, strict=True):
+                self.values[m.text][i] = v
+            records.append(case_record(i, self.cases[i].key, self.status[i], self.error[i], self.worker[i],
+                                       self.elapsed[i], run, row))
+        if records:
+            self.log.append_many(records)
         if time.monotonic() >= self.next_write:
             self.write(path)
 
-    def finish(self, path: Path) -> None:
+    def finish(self, path: Path | UrlStore) -> None:
         """Write the whole store and remove the case log (every case is in the file)."""
         self._write_whole(path)
         if self.log is not None:
@@ -221,7 +238,8 @@ def open_store(path: str | Path) -> xr.Dataset:
     Parameters
     ----------
     path : str or Path
-        The store (``.nc``) written by ``tbmdyn sweep -o`` or :func:`tbmdyn.sweep`.
+        The store (``.nc``) written by ``tbmdyn sweep -o`` or :func:`tbmdyn.sweep`: a path, a
+        ``file://`` URL, or another fsspec URL (``s3://bucket/s.nc``; :mod:`tbmdyn.studies.store_url`).
 
     Returns
     -------
@@ -246,15 +264,20 @@ def open_store(path: str | Path) -> xr.Dataset:
     """
     import xarray as xr
 
+    url = is_url(path)
+    remote = UrlStore(str(path)) if url else None
     try:
-        ds = xr.load_dataset(Path(path), engine="scipy")
+        ds = remote.read() if remote is not None else xr.load_dataset(local_path(path), engine="scipy")
+    except FileNotFoundError:
+        raise InputError("no sweep store here", source=str(path), key="store") from None
     except Exception as exc:  # any unreadable file
         raise InputError(f"exists but is not a readable NetCDF store ({one_line(exc)}); write another store, or "
                          "overwrite this one", source=str(path), key="store") from None
     if "tbmdyn_sweep" not in ds.attrs:
         raise InputError("exists and is not a tbmdyn sweep store; write another store, or overwrite this one",
                          source=str(path), key="store")
-    records = read_log(path, ds.attrs.get("case_log"))
+    token = ds.attrs.get("case_log")
+    records = remote.log_records(token) if remote is not None else read_log(local_path(path), token)
     return apply_records(ds, records) if records else ds
 
 

@@ -30,7 +30,7 @@ import os
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any, Literal
 
 from tbmdyn import __version__, api
@@ -41,7 +41,7 @@ from tbmdyn.machine.describe import commented_toml
 from tbmdyn.machine.loader import machine_data
 from tbmdyn.machine.schema import Machine
 from tbmdyn.studies.cases import Case, case_machine, case_seed
-from tbmdyn.studies.evaluate import Evaluator, iter_batched, run_case_task
+from tbmdyn.studies.evaluate import Evaluator, iter_batched, run_case_task, run_chunk_task, task_chunks
 from tbmdyn.studies.executors import iter_dask, iter_processes, task_key
 from tbmdyn.studies.metrics import Metric, check_metrics, parse_metrics
 from tbmdyn.studies.modal_fast import apply_case
@@ -55,6 +55,7 @@ from tbmdyn.studies.store import (
     store_lock,
     store_variable,
 )
+from tbmdyn.studies.store_url import UrlStore, is_url, local_path
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -74,8 +75,8 @@ class SweepResult(ResultDisplay):
 
     Attributes
     ----------
-    store : Path
-        The NetCDF store.
+    store : Path or str
+        The NetCDF store (a path, or the fsspec URL it was given as).
     dataset : xarray.Dataset
         The store's content (every case, done or not).
     computed, skipped, failed : int
@@ -98,7 +99,7 @@ class SweepResult(ResultDisplay):
     [4, 'done']
     """
 
-    store: Path
+    store: Path | str
     dataset: xr.Dataset
     computed: int
     skipped: int
@@ -150,8 +151,8 @@ def _progress(enabled: bool, total: int, done: int, label: str):
     return progress, task
 
 
-def _check_store_path(store: Path) -> None:
-    if store.suffix.lower() not in STORE_SUFFIXES:
+def _check_store_path(store: Path | str) -> None:
+    if PurePosixPath(str(store)).suffix.lower() not in STORE_SUFFIXES:
         raise InputError("the store is a NetCDF file: use a name ending in .nc", source=str(store), key="store")
 
 
@@ -188,7 +189,7 @@ def _input_files(machine: Machine) -> list[str]:
     return out
 
 
-def _resume(table: StoreTable, store: Path, settings: dict[str, Any], cases: Sequence[Case],
+def _resume(table: StoreTable, store: Path | str, settings: dict[str, Any], cases: Sequence[Case],
             metrics: Sequence[Metric]) -> int:
     """Take the done cases of an existing store with the same settings into ``table``; their count."""
     old = open_store(store)
@@ -230,16 +231,34 @@ def _failed_task(payload: dict[str, Any], exc: BaseException) -> dict[str, Any]:
             "error": f"dask: {one_line(exc)}", "worker": "", "elapsed_s": math.nan}
 
 
-def _results(payloads: list[dict[str, Any]], execution: Execution, n_jobs: int) -> Iterator[dict[str, Any]]:
+def _chunk_key(chunk: list[dict[str, Any]]) -> str:
+    """The Dask key of a chunk of cases: its first index, its size and a hash of its cases."""
+    return task_key("tbmdyn-cases", chunk[0]["index"], len(chunk), [(p["seed"], p["key"]) for p in chunk])
+
+
+def _one_by_one(results: Iterator[dict[str, Any]]) -> Iterator[list[dict[str, Any]]]:
+    """Each case result as a batch of one (closing this closes ``results``)."""
+    try:
+        for res in results:
+            yield [res]
+    finally:
+        close = getattr(results, "close", None)
+        if close is not None:
+            close()
+
+
+def _results(payloads: list[dict[str, Any]], execution: Execution, n_jobs: int) -> Iterator[list[dict[str, Any]]]:
+    """The case results in batches that reach this process together (a Dask task's chunk of cases,
+    else one case)."""
     if not payloads:
         return iter(())
     if execution.uses_dask:
-        return iter_dask(run_case_task, payloads, scheduler=execution.scheduler, workers=execution.workers,
-                         key=lambda p: task_key("tbmdyn-case", p["index"], p["seed"], p["key"]),
-                         on_error=_failed_task)
+        return iter_dask(run_chunk_task, task_chunks(payloads), scheduler=execution.scheduler,
+                         workers=execution.workers, key=_chunk_key,
+                         on_error=lambda chunk, exc: [_failed_task(p, exc) for p in chunk])
     if n_jobs == 1:
-        return iter_batched(payloads)
-    return iter_processes(run_case_task, payloads, n_jobs)
+        return _one_by_one(iter_batched(payloads))
+    return _one_by_one(iter_processes(run_case_task, payloads, n_jobs))
 
 
 def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | Metric] | None,
@@ -258,7 +277,9 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
         Metric texts (:mod:`tbmdyn.studies.metrics`); None: ``radial-rms:center``,
         ``rms:center.rz``, ``p2p:center.z``.
     store : str or Path
-        The NetCDF store (``.nc``); finished cases already in it are kept, not recomputed.
+        The NetCDF store (``.nc``): a path, a ``file://`` URL or another fsspec URL
+        (``s3://bucket/run/s.nc``, :mod:`tbmdyn.studies.store_url`); finished cases already in it
+        are kept, not recomputed.
     run : RunSettings, optional
         Duration, step, transient and base seed (defaults: the machine's solver and load seed).
     execution : Execution, optional
@@ -296,8 +317,9 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
     t_start = time.perf_counter()
     run = run or RunSettings()
     execution = execution or Execution()
-    store = Path(store)
-    _check_store_path(store)
+    url = is_url(store)
+    shown = str(store) if url else local_path(store)
+    _check_store_path(shown)
     if not cases:
         raise InputError("empty grid: no cases", key="cases")
     metrics = parse_metrics(metrics)
@@ -329,12 +351,18 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
     table = StoreTable(list(cases), metrics, seeds, attrs,
                        units=parameter_units(machine, [n for n, _ in cases[0].coords]))
 
-    ensure_writable_dir(store.parent if str(store.parent) else Path("."), key="store")
-    shown, store = store, Path(os.path.realpath(store))  # a symlink: write its target, keep the link
-    with store_lock(store):
-        skipped = _resume(table, store, settings, cases, metrics) if store.exists() and not overwrite else 0
+    if url:
+        target: Path | UrlStore = UrlStore(str(shown))
+        readable: Path | str = str(shown)
+        lock = target.lock()
+    else:
+        ensure_writable_dir(shown.parent if str(shown.parent) else Path("."), key="store")
+        target = readable = Path(os.path.realpath(shown))  # a symlink: write its target, keep the link
+        lock = store_lock(target)
+    with lock:
+        skipped = _resume(table, readable, settings, cases, metrics) if target.exists() and not overwrite else 0
         run_id = int(table.attrs["runs"])
-        table.write(store)
+        table.write(target)
         todo = [i for i, s in enumerate(table.status) if s != "done"]
         used = {i: set(_input_files(case_machine(base, cases[i].overrides))) if files else set() for i in todo}
         payloads = [{"index": i, "key": cases[i].key, "base": base, "overrides": list(cases[i].overrides),
@@ -346,26 +374,24 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
         executor = execution.describe(len(todo))
         results = _results(payloads, execution, n_jobs)
         if not hasattr(results, "close"):
-            results = (r for r in results)
+            results = (batch for batch in results)
         exit_after = int(os.environ.get(EXIT_AFTER_ENV, "0") or 0)
         computed = failed = input_failed = 0
         bar, task = _progress(execution.progress, len(cases), skipped, description)
         try:
             with bar, contextlib.closing(results):
-                for res in results:
-                    table.record(store, res["index"], status=res["status"], error=res["error"],
-                                 worker=res.get("worker", ""), elapsed_s=float(res.get("elapsed_s", math.nan)),
-                                 run=run_id, values=res["values"])
-                    computed += 1
-                    failed += res["status"] != "done"
-                    input_failed += res.get("kind") == "input"
-                    bar.update(task, advance=1, failed=failed)
+                for batch in results:  # stored before the next is awaited: a kill loses only cases in flight
+                    table.record_many(target, batch, run=run_id)
+                    computed += len(batch)
+                    failed += sum(res["status"] != "done" for res in batch)
+                    input_failed += sum(res.get("kind") == "input" for res in batch)
+                    bar.update(task, advance=len(batch), failed=failed)
                     if exit_after and computed >= exit_after:
                         os._exit(3)
         except Exception:  # not an interrupt: the case log is read with the store, or consolidated now
             with contextlib.suppress(Exception):
-                table.finish(store)
+                table.finish(target)
             raise
-        table.finish(store)
+        table.finish(target)
     return SweepResult(store=shown, dataset=table.dataset(), computed=computed, skipped=skipped, failed=failed,
                        elapsed_s=time.perf_counter() - t_start, executor=executor, input_failed=input_failed)
