@@ -118,3 +118,25 @@ def test_the_automatic_choice():
     np.testing.assert_array_equal(auto.displacement, integrate_sparse(M, C, K, f, 2e-4, 40, mesh=mesh).displacement)
     with pytest.raises(ValueError, match="solver"):
         integrate(M, C, K, f, 2e-4, 40, mesh=mesh, solver="lu")
+
+
+@pytest.mark.parametrize("n, chosen", [(SPARSE_MIN_DOF - 1, "dense"), (SPARSE_MIN_DOF, "sparse")])
+def test_the_automatic_choice_on_either_side_of_the_crossover_gives_the_same_response(n, chosen):
+    """Just below SPARSE_MIN_DOF ``solver="auto"`` is the dense path, from it on the sparse one
+    (bitwise: the same code runs); either way the other path gives the same response to rounding."""
+    dt, n_steps = 2e-4, 400  # 0.08 s: three mesh periods, every contact state met
+    M, C, K, mesh = chain(n, te=2e-6)
+    f = loads(n, n_steps, dt)
+    assert use_sparse(M, C, K, mesh) == (chosen == "sparse")
+    auto = integrate(M, C, K, f, dt, n_steps, mesh=mesh, output_every=4)
+    same = integrate(M, C, K, f, dt, n_steps, mesh=mesh, output_every=4, solver=chosen)
+    other = integrate(M, C, K, f, dt, n_steps, mesh=mesh, output_every=4,
+                      solver="dense" if chosen == "sparse" else "sparse")
+    np.testing.assert_array_equal(auto.displacement, same.displacement)
+    # a solve by LU factors against a product with the inverse: rounding of order cond(K_hat) eps
+    # per step, not amplified by the stable scheme; 1e-10 of each DOF's largest value, as above
+    for name in ("displacement", "velocity"):
+        a, b = getattr(auto, name), getattr(other, name)
+        scale = np.abs(a).max(axis=0)
+        assert scale.min() > 0 and np.abs(a).max() > 1e-7  # a response of the loads, not of rounding
+        assert np.max(np.abs(a - b) / scale) < 1e-10, name
