@@ -8,7 +8,9 @@ springs); the shafts are divided further to reach 64 to ~2,000 DOF. Rayleigh dam
 Each path's cost per step is the CPU time of the steps after the first chunk of two mesh periods
 (the one-off work, the inverses or LU factors of every contact state, is all in that chunk); the
 figure of each size is the sparse/dense ratio of the same run (its bound: the dense path). The
-automatic choice (``SPARSE_MIN_DOF``) should sit at the crossover.
+crossover is where that ratio crosses 1, interpolated linearly in the size between the last size
+where the dense path wins and the first where the sparse one does; the automatic choice
+(``SPARSE_MIN_DOF``) should sit at it (near it the two paths cost within ~10 % of each other).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import time
 
 import numpy as np
 
-SIZES = (64, 128, 192, 256, 512, 1024, 2048)
+SIZES = (64, 128, 160, 192, 224, 256, 512, 1024, 2048)
 PINIONS = 4
 DT = 1e-4
 MESH_HZ = 37.3
@@ -71,19 +73,29 @@ def per_step(M, C, K, mesh, solver: str, steps: int) -> float:
     return (t1 - t0) / (s1 - s0)
 
 
+def interpolated_crossover(ratios: list[tuple[int, float]]) -> float | None:
+    """The size (DOF) where the sparse/dense ratio reaches 1, linear between the last size above 1
+    before the first below it; None if the sparse path never wins."""
+    for (n0, r0), (n1, r1) in itertools.pairwise(ratios):
+        if r0 >= 1.0 > r1:
+            return n0 + (r0 - 1.0) / (r0 - r1) * (n1 - n0)
+    return None
+
+
 def run() -> list[dict]:
     from tbmdyn.analysis.newmark.sparse import SPARSE_MIN_DOF
 
     M, C, K, mesh = drive_train(64)
     for solver in ("dense", "sparse"):  # compile (or load) both kernels first
         per_step(M, C, K, mesh, solver, 10)
-    rows, crossover = [], None
+    rows, crossover, ratios = [], None, []
     for size in SIZES:
         M, C, K, mesh = drive_train(size)
         n = M.shape[0]
         steps = int(min(20000, max(1000, 4e8 / n**2)))
         dense = per_step(M, C, K, mesh, "dense", steps)
         sparse = per_step(M, C, K, mesh, "sparse", steps)
+        ratios.append((n, sparse / dense))
         if crossover is None and sparse < dense:
             crossover = n
         rows += [
@@ -94,6 +106,8 @@ def run() -> list[dict]:
         ]
     rows.append({"metric": "crossover (first size where sparse wins)", "value": crossover, "unit": "DOF",
                  "note": f"automatic choice from SPARSE_MIN_DOF = {SPARSE_MIN_DOF}; shared machine"})
+    rows.append({"metric": "crossover, interpolated (sparse/dense = 1)", "value": interpolated_crossover(ratios),
+                 "unit": "DOF", "note": f"SPARSE_MIN_DOF = {SPARSE_MIN_DOF}"})
     return rows
 
 

@@ -140,3 +140,41 @@ def test_the_automatic_choice_on_either_side_of_the_crossover_gives_the_same_res
         scale = np.abs(a).max(axis=0)
         assert scale.min() > 0 and np.abs(a).max() > 1e-7  # a response of the loads, not of rounding
         assert np.max(np.abs(a - b) / scale) < 1e-10, name
+
+
+def test_the_sparse_path_filters_and_records_link_forces_as_the_dense_path():
+    """``output_filter="fir"`` and ``links`` on the sparse path (every step through the FIR
+    decimator and the link recorder, in blocks): the dense path's output rows, link forces and
+    statistics to rounding; ``auto`` takes the sparse path with them on a large chain."""
+    from tbmdyn.analysis.newmark.links import LinkProbe
+
+    n, dt, n_steps = 200, 2e-4, 9000  # more steps than the filter's block of 4096: three blocks
+    M, C, K, mesh = chain(n, te=2e-6)
+    f = loads(n, n_steps, dt)
+    G = mesh.vectors
+    shaft = np.zeros((2, n))
+    shaft[0, 10], shaft[0, 11] = 3e6, -3e6  # a shaft's torque from its two ends
+    shaft[1, -2], shaft[1, -1] = 1e6, -1e6
+    probe = LinkProbe(stiffness=np.vstack([shaft, 4e8 * G[:1]]), damping=np.vstack([np.zeros((2, n)), 1e3 * G[:1]]),
+                      offset=np.array([1.0, -2.0, 5.0]), mesh_weights=np.array([[0.0] * len(G), [0.0] * len(G),
+                                                                                [1.0] + [0.0] * (len(G) - 1)]))
+    kw = dict(mesh=mesh, output_every=10, output_filter="fir", links=probe, store_acceleration=True)
+    dense = integrate(M, C, K, f, dt, n_steps, solver="dense", **kw)
+    sparse = integrate(M, C, K, f, dt, n_steps, solver="sparse", chunk_steps=5000, **kw)
+    assert use_sparse(M, C, K, mesh)
+    auto = integrate(M, C, K, f, dt, n_steps, chunk_steps=5000, **kw)
+    np.testing.assert_array_equal(auto.displacement, sparse.displacement)
+    assert sparse.filter_attrs == dense.filter_attrs and dense.filter_attrs
+    # the filter is linear and the same for both: the states' rounding difference (1e-10 of each
+    # history's range, as above) carries over to the filtered rows and the link forces
+    pairs = [(dense.displacement, sparse.displacement), (dense.velocity, sparse.velocity),
+             (dense.acceleration, sparse.acceleration), (dense.link_forces, sparse.link_forces),
+             (dense.link_stats.max, sparse.link_stats.max), (dense.block_stats.sum, sparse.block_stats.sum)]
+    for a, b in pairs:
+        assert a.shape == b.shape
+        scale = np.abs(a).max(axis=0)
+        assert scale.min() > 0
+        assert np.max(np.abs(a - b) / scale) < 1e-10
+    assert np.ptp(dense.link_forces[:, 2]) > 1.0  # the mesh force varies: a real record, not the offset
+    plain = integrate(M, C, K, f, dt, n_steps, mesh=mesh, output_every=10, solver="sparse")  # thinned, not filtered
+    assert np.max(np.abs(plain.displacement - sparse.displacement)) > 1e-6 * np.abs(plain.displacement).max()

@@ -354,9 +354,11 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
         solver: ``"dense"`` (cached inverses of K_hat, the kernel of the 64-DOF machine),
             ``"sparse"`` (cached sparse LU factors, :mod:`tbmdyn.analysis.newmark.sparse`), or
             ``"auto"``: with the ``"newmark"`` scheme, sparse from ``SPARSE_MIN_DOF`` DOFs on when
-            K_hat is sparse and neither ``links`` nor the ``"fir"`` filter is asked
-            (:func:`~tbmdyn.analysis.newmark.sparse.use_sparse`).
-            Both give the same result to rounding.
+            K_hat is sparse (:func:`~tbmdyn.analysis.newmark.sparse.use_sparse`; the crossover
+            measured by ``benchmarks/bench_dof_scaling.py``), the FIR filter and the link forces
+            included. Both give the same result to rounding. :func:`integrate_batch` and the
+            seeds' product (:func:`~tbmdyn.analysis.newmark.seeds.integrate_seeds`) always take
+            the dense path: correct at any size, at the dense cost.
 
     Mesh switching: a mesh that switches inside a step uses its time average over the step
     (docs/model.md §4), which keeps the scheme second order.
@@ -370,18 +372,15 @@ def integrate(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     """
     if solver not in ("auto", "dense", "sparse"):
         raise ValueError(f"solver: expected 'auto', 'dense' or 'sparse', got {solver!r}")
-    plain = links is None and _check_filter(output_filter) == "none"
-    if solver == "sparse" and not plain:
-        raise ValueError("solver='sparse' records no links and applies no output filter")
+    output_filter = _check_filter(output_filter)
     scheme = _check_scheme(scheme)
     if solver == "sparse" and scheme != "newmark":
         raise ValueError("solver='sparse' runs the 'newmark' scheme only")
-    if solver == "sparse" or (solver == "auto" and plain and scheme == "newmark"
-                              and use_sparse(M, C, K_base, mesh)):
+    if solver == "sparse" or (solver == "auto" and scheme == "newmark" and use_sparse(M, C, K_base, mesh)):
         settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
         return integrate_sparse(M, C, K_base, force, **settings, mesh=mesh, x0=x0, v0=v0, a0=a0,
                                 store_acceleration=store_acceleration, on_chunk=on_chunk,
-                                mesh_stiffness0=mesh_stiffness0)
+                                mesh_stiffness0=mesh_stiffness0, output_filter=output_filter, links=links)
     model = SystemModel(M, C, K_base, mesh, x0, v0, a0, mesh_stiffness0)
     settings = _settings(dt, n_steps, output_every, chunk_steps, beta, gamma, t0)
     return _integrate([model], force, **settings, store_acceleration=store_acceleration, on_chunk=on_chunk,

@@ -24,7 +24,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tbmdyn.analysis.newmark.decimate import FirDecimator, design
 from tbmdyn.analysis.newmark.kernels import accumulate, solve_small
+from tbmdyn.analysis.newmark.links import LinkProbe, LinkRecorder, thin_rows
 from tbmdyn.analysis.newmark.packing import (
     SystemModel,
     check_float,
@@ -40,6 +42,9 @@ __all__ = ["SPARSE_MAX_DENSITY", "SPARSE_MIN_DOF", "SparseStateCache", "integrat
 SPARSE_MIN_DOF = 192
 """Size from which :func:`integrate` uses the sparse path (the dense path wins below it; measured
 crossover of ``benchmarks/bench_dof_scaling.py``: between 128 and 256 DOF on a chain)."""
+FILTER_BLOCK_STEPS = 4096
+"""Steps per kernel call when every step is kept for the filter or the link forces (bounds the
+buffers; the dense driver's block)."""
 SPARSE_MAX_DENSITY = 0.05
 """Largest share of nonzeros of ``K + M + C`` (mesh vectors included) for the sparse path."""
 
@@ -96,11 +101,12 @@ def sparse_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
                  m_ptr, m_idx, m_val, c_ptr, c_idx, c_val, c0, c1, c2, c3, c4, c5, dt, gamma,
                  fstate, kstate, ug, gug, minv_g, preload, kprev, eprev,
                  l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, perm_r, perm_c,
-                 out_every, out_x, out_v, out_a, store_a, stats):
+                 out_every, out_x, out_v, out_a, store_a, stats, write_full, full_off, full_x, full_v, full_a):
     """Advance one system through rows ``k_first .. k_stop - 1`` of a chunk (the operations of
     :func:`~tbmdyn.analysis.newmark.kernels.newmark_chunk`, the solve by the LU factors of slot
-    ``s``: ``l_ptr[s]``, ``u_ptr[s]`` index the concatenated factors). Returns the chunk row of
-    the first non-finite step, or -1."""
+    ``s``: ``l_ptr[s]``, ``u_ptr[s]`` index the concatenated factors). With ``write_full`` every
+    step's state goes to ``full_x/v/a[k - full_off]`` (the caller filters or thins it) instead of
+    the kept rows. Returns the chunk row of the first non-finite step, or -1."""
     n = X.shape[0]
     g1 = 1.0 - gamma
     w = np.empty(n)
@@ -190,7 +196,15 @@ def sparse_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
         if use_te:
             for j in range(n_mesh):
                 eprev[j] = te_e[k, j]
-        if step0 + k == next_out:
+        if write_full:
+            kf = k - full_off
+            for i in range(n):
+                full_x[kf, i] = X[i]
+                full_v[kf, i] = V[i]
+            if store_a:
+                for i in range(n):
+                    full_a[kf, i] = A[i]
+        elif step0 + k == next_out:
             row = next_out // out_every
             next_out += out_every
             for i in range(n):
@@ -321,9 +335,11 @@ def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np
                      gamma: float = 0.5, x0: np.ndarray | None = None, v0: np.ndarray | None = None,
                      a0: np.ndarray | None = None, t0: float = 0.0, output_every: int = 1,
                      chunk_steps: int = 65536, store_acceleration: bool = False, on_chunk=None,
-                     mesh_stiffness0: np.ndarray | None = None) -> NewmarkResult:
-    """:func:`~tbmdyn.analysis.newmark.driver.integrate` by the sparse path (same arguments,
-    without ``output_filter`` and ``links``; same result to rounding).
+                     mesh_stiffness0: np.ndarray | None = None, output_filter: str = "none",
+                     links: LinkProbe | None = None) -> NewmarkResult:
+    """:func:`~tbmdyn.analysis.newmark.driver.integrate` by the sparse path (same arguments and
+    result to rounding, the ``"fir"`` output filter and the link forces included; the
+    ``"newmark"`` scheme only).
 
     Examples
     --------
@@ -341,6 +357,8 @@ def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np
     >>> bool(0 < res.displacement[:, -1].max() <= 2 * n / k * 1.0001)
     True
     """
+    if output_filter not in ("none", "fir"):
+        raise ValueError(f"output_filter: must be 'none' or 'fir', got {output_filter!r}")
     model = SparseSystemModel(M, C, K_base, mesh, x0, v0, a0, mesh_stiffness0)
     dt, t0, beta, gamma = (check_float(v, name) for v, name in ((dt, "dt"), (t0, "t0"), (beta, "beta"),
                                                                  (gamma, "gamma")))
@@ -384,35 +402,65 @@ def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np
     minv_g = model.minv_g if model.n_mesh else np.zeros((1, n))
     preload = model.preload if model.n_mesh else np.zeros(1)
 
+    fir = design(output_every) if output_filter == "fir" and output_every > 1 else None
+    recorder = None if links is None else LinkRecorder(links, model.mesh, n_steps, output_every, fir)
+    write_full = fir is not None or (recorder is not None and output_every > 1)  # every step kept, then filtered
+    sub = FILTER_BLOCK_STEPS if write_full else chunk_steps
+    full = [np.empty((sub if write_full else 0, n)) for _ in range(3)]
+    if not write_full or not store_acceleration:
+        full[2] = np.empty((0, n))
+    decimators = [] if fir is None else [FirDecimator(fir, n_steps, out) for out in (out_x, out_v, out_a)
+                                         if out.shape[0]]
+
     i_start, i_stop = 0, min(chunk_steps, n_steps + 1)
     F = force_rows(i_start, i_stop)
     terms = model.chunk_terms(t0, dt, i_start, i_stop)
     A = model.initial_acceleration(F[0], int(terms[0][0]), terms[3], t0)
     if not np.all(np.isfinite(A)):
-        raise _failure(model, 0, [[A]], t0, dt, out_x, out_v, out_a, X, V, A, output_every, store_acceleration)
+        raise _failure(model, 0, [[A]], t0, dt, out_x, out_v, out_a, X, V, A, output_every, store_acceleration, 1)
     kprev, eprev = model.kprev, model.eprev
     out_x[0], out_v[0] = X, V
     if store_acceleration:
         out_a[0] = A
     stats[0] = np.stack([X, X * X, X, X], axis=-1)
+    if recorder is not None:
+        recorder.push(0, X[None], V[None], kprev[None], eprev[None])
+    for dec, state in zip(decimators, (X, V, A), strict=False):
+        dec.push(state[None])
+    thinned = 1  # output rows written so far from full blocks (row 0: the initial state)
     while True:
         slots, kstep, nsw, te = terms
         if kstep.shape[1] == 0:
             kstep = np.zeros((len(slots), 1))
         te_e = te if model.use_te else np.zeros((0, 1))
-        k_first = 1 if i_start == 0 else 0
-        bad = sparse_chunk(X, V, A, F, k_first, F.shape[0], i_start, slots, kstep, nsw, te_e, model.use_te,
-                           gvec, model.n_mesh, m_ptr, m_idx, m_val, c_ptr, c_idx, c_val, *co, dt, gamma,
-                           cache.fstate, cache.kstate, cache.ug, cache.gug, minv_g, preload, kprev, eprev,
-                           *cache.packed(), output_every, out_x, out_v, out_a, store_acceleration, stats)
-        if bad >= 0:
-            step = i_start + bad
-            w, u = co[0] * X + co[2] * V + co[3] * A, co[1] * X + co[4] * V + co[5] * A
-            with np.errstate(all="ignore"):
-                fh = F[bad] + cache.fstate[slots[bad]] + model.m_csr @ w + model.c_csr @ u
-                xn = cache.solve(int(slots[bad]), np.where(np.isfinite(fh), fh, 0.0))
-            raise _failure(model, step, [[w, u], [fh], [xn]], t0, dt, out_x, out_v, out_a, X, V, A, output_every,
-                           store_acceleration)
+        for k_lo in range(1 if i_start == 0 else 0, F.shape[0], sub):
+            k_hi = min(F.shape[0], k_lo + sub)
+            bad = sparse_chunk(X, V, A, F, k_lo, k_hi, i_start, slots, kstep, nsw, te_e, model.use_te,
+                               gvec, model.n_mesh, m_ptr, m_idx, m_val, c_ptr, c_idx, c_val, *co, dt, gamma,
+                               cache.fstate, cache.kstate, cache.ug, cache.gug, minv_g, preload, kprev, eprev,
+                               *cache.packed(), output_every, out_x, out_v, out_a, store_acceleration, stats,
+                               write_full, k_lo, *full)
+            if bad >= 0:
+                step = i_start + bad
+                w, u = co[0] * X + co[2] * V + co[3] * A, co[1] * X + co[4] * V + co[5] * A
+                with np.errstate(all="ignore"):
+                    fh = F[bad] + cache.fstate[slots[bad]] + model.m_csr @ w + model.c_csr @ u
+                    xn = cache.solve(int(slots[bad]), np.where(np.isfinite(fh), fh, 0.0))
+                rows = decimators[0].next_row if decimators else thinned if write_full else None
+                raise _failure(model, step, [[w, u], [fh], [xn]], t0, dt, out_x, out_v, out_a, X, V, A, output_every,
+                               store_acceleration, rows)
+            rows = k_hi - k_lo
+            for dec, buf in zip(decimators, full, strict=False):
+                dec.push(buf[:rows])
+            if write_full and fir is None:  # thin the full block into the kept rows
+                for out, buf in zip((out_x, out_v, out_a), full, strict=True):
+                    if out.shape[0] and buf.shape[0]:
+                        thin_rows(out, i_start + k_lo, buf[:rows], output_every)
+                thinned = (i_start + k_hi - 1) // output_every + 1
+            if recorder is not None:
+                src = (full[0][:rows], full[1][:rows]) if write_full else (
+                    out_x[i_start + k_lo : i_start + k_hi], out_v[i_start + k_lo : i_start + k_hi])
+                recorder.push(i_start + k_lo, *src, terms[1][k_lo:k_hi], te[k_lo:k_hi] if model.use_te else None)
         if on_chunk is not None and i_stop > 1:
             on_chunk(i_stop - 1, n_steps)
         if i_stop > n_steps:
@@ -420,19 +468,29 @@ def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np
         i_start, i_stop = i_stop, min(i_stop + chunk_steps, n_steps + 1)
         F = force_rows(i_start, i_stop)
         terms = model.chunk_terms(t0, dt, i_start, i_stop)
+    for dec in decimators:
+        dec.finish()
+    recorded = None if recorder is None else recorder.finish(out_x, out_v)
     idx = np.arange(n_out, dtype=np.int64) * output_every
     return NewmarkResult(
         time=t0 + idx * dt, displacement=out_x, velocity=out_v, acceleration=out_a if store_acceleration else None,
         x_final=X.copy(), v_final=V.copy(), a_final=A.copy(), t_final=t0 + n_steps * dt, steps=n_steps,
         factorizations=cache.count, step_indices=idx,
         mesh_stiffness_final=kprev[: model.n_mesh].copy() if model.n_mesh else None,
-        block_stats=BlockStats(*(stats[:, :, c] for c in range(4)), output_every, n_steps))
+        block_stats=BlockStats(*(stats[:, :, c] for c in range(4)), output_every, n_steps),
+        filter_attrs={} if fir is None else fir.describe(dt),
+        link_forces=None if recorded is None else recorded[0], link_stats=None if recorded is None else recorded[1])
 
 
-def _failure(model, step, stages, t0, dt, out_x, out_v, out_a, X, V, A, output_every, store_a) -> NonFiniteResponse:
+def _failure(model, step, stages, t0, dt, out_x, out_v, out_a, X, V, A, output_every, store_a,
+             written: int | None) -> NonFiniteResponse:
+    """The exception for a non-finite state at ``step``; its partial result holds the output rows
+    before it (at most ``written``: the rows filtered or thinned so far, None: every kept row)."""
     dof = first_bad_dof(stages)
     t_bad = t0 + step * dt
     rows = (step - 1) // output_every + 1 if step > 0 else 1
+    if written is not None:
+        rows = min(rows, written)
     partial = NewmarkResult(
         time=t0 + np.arange(rows) * output_every * dt, displacement=out_x[:rows], velocity=out_v[:rows],
         acceleration=out_a[:rows] if store_a else None, x_final=X.copy(), v_final=V.copy(), a_final=A.copy(),
