@@ -18,7 +18,12 @@ kernels loaded from numba's cache), and the compute phase is the difference. Fig
 for 1 and 2 workers, the scaling efficiency ``T1 / (2 T2)`` of the whole sweep and of its
 compute phase (bound 1: two workers twice as fast as one), and for the time sweep the
 model-steps/s per worker against the Newmark kernel alone on the same machine's system in this
-process (bound 1; the issue asks >= 0.8).
+process (bound 1; the issue asks >= 0.8). Beside each wall figure the CPU time (this process and
+the cluster's workers, from ``getrusage``): on a shared machine the wall figures depend on what
+else runs (with ``sched_autogroup`` all processes of one session share one CPU share, so a second
+worker may get no more CPU than the first had alone), while the CPU per case of 1 vs 2 workers
+shows whether a second worker adds work per case (bound 1), and the model-steps per CPU second
+against the kernel's the time sweep's share of work outside the kernel.
 
 ``TBMDYN_BENCH_DASK_CASES`` lowers the number of modal cases for a quick look (a square).
 """
@@ -39,12 +44,30 @@ DT = 1e-4
 WORKERS = (1, 2)
 
 
-def kernel_steps_per_s(n_steps: int) -> float:
-    """Steps/s of the Newmark kernel alone on the default machine's system (best of 3, one BLAS
-    thread): the bound of a time case's model-steps/s."""
+class Clock:
+    """Wall time and CPU time (this process, plus its children that ended: the local cluster's
+    workers, counted when the cluster closes) since it was made, s."""
+
+    def __init__(self) -> None:
+        self.wall0, self.cpu0 = time.perf_counter(), self._cpu()
+
+    @staticmethod
+    def _cpu() -> float:
+        import resource
+
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + kids.ru_utime + kids.ru_stime
+
+    def read(self) -> tuple[float, float]:
+        return time.perf_counter() - self.wall0, self._cpu() - self.cpu0
+
+
+def kernel_rate(n_steps: int) -> tuple[float, float]:
+    """Steps per wall second and per CPU second of the Newmark kernel alone on the default
+    machine's system (best of 3 each, one BLAS thread): the bound of a time case's model-steps."""
     import numpy as np
 
-    from benchmarks.common import best_of, default_time_domain
+    from benchmarks.common import default_time_domain
     from tbmdyn.analysis.newmark import integrate
     from tbmdyn.runtime import one_blas_thread
 
@@ -52,33 +75,34 @@ def kernel_steps_per_s(n_steps: int) -> float:
     M = tbm.matrices.M
     f = np.zeros((n_steps + 1, M.shape[0]))
     f[:, 0] = 1e3 * np.sin(2 * np.pi * 3.0 * DT * np.arange(n_steps + 1))
+    wall = cpu = math.inf
     with one_blas_thread():
         integrate(M, C, K, f[:11], DT, 10, mesh=mesh, output_every=10)  # compiled or loaded first
-        best, _ = best_of(lambda: integrate(M, C, K, f, DT, n_steps, mesh=mesh, output_every=10), 3)
-    return n_steps / best
+        for _ in range(3):
+            w0, c0 = time.perf_counter(), time.process_time()
+            integrate(M, C, K, f, DT, n_steps, mesh=mesh, output_every=10)
+            wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
+    return n_steps / wall, n_steps / cpu
 
 
-def cluster_start(workers: int, warm: dict) -> float:
-    """Wall time (s) to start a local cluster of ``workers`` single-threaded worker processes,
-    connect to it as a sweep does, and have every worker run the case payload ``warm`` once (its
-    imports, kernels loaded from numba's cache, the base machine's fast path), then close it."""
+def cluster_start(workers: int, warm: dict) -> None:
+    """Start a local cluster of ``workers`` single-threaded worker processes, connect to it as a
+    sweep does, have every worker run the case payload ``warm`` once (its imports, kernels loaded
+    from numba's cache, the base machine's fast path), then close it."""
     import logging
 
     from distributed import Client, LocalCluster
 
     from tbmdyn.studies.evaluate import run_case_task
 
-    t0 = time.perf_counter()
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=logging.CRITICAL)
     client = Client(cluster, set_as_default=False)
     client.wait_for_workers(workers)
     done = client.run(run_case_task, warm)
-    wall = time.perf_counter() - t0
     assert all(r["status"] == "done" for r in done.values()), done
     client.close()
     cluster.close()
-    return wall
 
 
 def warm_payload(machine, metrics: list[str], duration: float | None) -> dict:
@@ -89,35 +113,48 @@ def warm_payload(machine, metrics: list[str], duration: float | None) -> dict:
             "transient": 0.0, "seed": 1, "duration": duration, "dt": DT, "evaluator": None, "files": {}}
 
 
-def sweep_wall(machine, cases, metrics, store: Path, workers: int, warm: dict, **kw) -> tuple[float, float]:
-    """Wall time (s) of the sweep on a local cluster of ``workers``, and its fixed part: the same
-    sweep again on its finished store (validation, store read and write; nothing to compute, no
-    cluster) plus the start-up of a cluster of the same size with its workers warmed up
-    (:func:`cluster_start`)."""
+def measure_sweep(machine, cases, metrics, store: Path, workers: int, warm: dict, **kw) -> dict[str, float]:
+    """Wall and CPU time (s; CPU: this process and the cluster's workers) of the sweep on a local
+    cluster of ``workers``, and of its fixed part: the same sweep again on its finished store
+    (validation, store read and write; nothing to compute, no cluster) plus the start-up of a
+    cluster of the same size with its workers warmed up (:func:`cluster_start`)."""
     from tbmdyn.studies import Execution, run_sweep
 
-    times = [0.0, cluster_start(workers, warm)]
+    clock = Clock()
+    cluster_start(workers, warm)
+    fixed_wall, fixed_cpu = clock.read()
+    out = {}
     for overwrite in (True, False):
-        t0 = time.perf_counter()
+        clock = Clock()
         res = run_sweep(machine, cases, metrics, store, execution=Execution(workers=workers), overwrite=overwrite,
                         **kw)
-        times[0 if overwrite else 1] += time.perf_counter() - t0
+        wall, cpu = clock.read()
         expect = (len(cases), 0) if overwrite else (0, len(cases))
         assert res.failed == 0 and (res.computed, res.skipped) == expect, res
-    return times[0], times[1]
+        if overwrite:
+            out.update(wall=wall, cpu=cpu)
+        else:
+            fixed_wall, fixed_cpu = fixed_wall + wall, fixed_cpu + cpu
+    out.update(fixed_wall=fixed_wall, fixed_cpu=fixed_cpu, compute_wall=max(out["wall"] - fixed_wall, 1e-9),
+               compute_cpu=max(out["cpu"] - fixed_cpu, 1e-9))
+    return out
 
 
-def scaling_rows(label: str, n: int, walls: dict[int, tuple[float, float]]) -> list[dict]:
+def scaling_rows(label: str, n: int, runs: dict[int, dict[str, float]]) -> list[dict]:
     rows = []
-    for w, (wall, fixed) in walls.items():
-        rows.append({"metric": f"{label}: {n} cases, {w} Dask worker(s)", "value": n / wall, "unit": "cases/s",
-                     "note": f"{wall:.1f} s wall, of it {fixed:.1f} s fixed (validation, cluster, store); "
-                             f"compute phase {n / max(wall - fixed, 1e-9):.3g} cases/s"})
-    (t1, f1), (t2, f2) = walls[1], walls[2]
-    c1, c2 = t1 - f1, t2 - f2
-    rows.append({"metric": f"{label}: scaling efficiency, 2 workers vs 1", "value": t1 / (2 * t2), "unit": "x",
-                 "note": f"bound 1 (speed-up {t1 / t2:.2f}x whole sweep); compute phase {c1 / (2 * c2):.2f} "
-                         f"(speed-up {c1 / c2:.2f}x, issue: >= 1.8x)"})
+    for w, r in runs.items():
+        rows.append({"metric": f"{label}: {n} cases, {w} Dask worker(s)", "value": n / r["wall"], "unit": "cases/s",
+                     "note": f"{r['wall']:.1f} s wall, of it {r['fixed_wall']:.1f} s fixed (validation, cluster, "
+                             f"store); compute phase {n / r['compute_wall']:.3g} cases/s, "
+                             f"{r['compute_cpu'] / n * 1e3:.2f} ms CPU per case (client + workers)"})
+    a, b = runs[1], runs[2]
+    rows.append({"metric": f"{label}: scaling efficiency, 2 workers vs 1", "value": a["wall"] / (2 * b["wall"]),
+                 "unit": "x", "note": f"bound 1 (speed-up {a['wall'] / b['wall']:.2f}x whole sweep); compute phase "
+                                      f"{a['compute_wall'] / (2 * b['compute_wall']):.2f} (speed-up "
+                                      f"{a['compute_wall'] / b['compute_wall']:.2f}x, issue: >= 1.8x)"})
+    rows.append({"metric": f"{label}: CPU per case, 1 worker / 2 workers", "value": a["compute_cpu"] / b["compute_cpu"],
+                 "unit": "x", "note": "compute phase, client + workers; bound 1 (a second worker adds no work per "
+                                      "case): the speed-up on two idle cores is at most 2x this"})
     return rows
 
 
@@ -139,26 +176,28 @@ def run() -> list[dict]:
     modal_cases = build_cases(machine, [g.format(side) for g in grid])
     time_cases = build_cases(machine, [g.format(TIME_SIDE) for g in grid])
     steps = round(TIME_DURATION_S / DT)
-    kernel = kernel_steps_per_s(steps)
+    kernel_wall, kernel_cpu = kernel_rate(steps)
     run_settings = RunSettings(duration=TIME_DURATION_S, dt=DT, transient=TIME_TRANSIENT_S)
     modal, timed = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for w in WORKERS:
-            modal[w] = sweep_wall(machine, modal_cases, ["freq:1", "freq:9"], Path(tmp) / f"m{w}.nc", w,
-                                  warm_payload(machine, ["freq:1"], None))
-            timed[w] = sweep_wall(machine, time_cases, ["rms:center.z"], Path(tmp) / f"t{w}.nc", w,
-                                  warm_payload(machine, ["rms:center.z"], 0.05), run=run_settings,
-                                  seed_mode="common")
-    rows = [{"metric": "Newmark kernel alone, default machine", "value": kernel, "unit": "steps/s",
-             "note": f"{steps} steps, dt = {DT:g} s, best of 3, this process"}]
+            modal[w] = measure_sweep(machine, modal_cases, ["freq:1", "freq:9"], Path(tmp) / f"m{w}.nc", w,
+                                     warm_payload(machine, ["freq:1"], None))
+            timed[w] = measure_sweep(machine, time_cases, ["rms:center.z"], Path(tmp) / f"t{w}.nc", w,
+                                     warm_payload(machine, ["rms:center.z"], 0.05), run=run_settings,
+                                     seed_mode="common")
+    rows = [{"metric": "Newmark kernel alone, default machine", "value": kernel_wall, "unit": "steps/s",
+             "note": f"{steps} steps, dt = {DT:g} s, best of 3, this process; {kernel_cpu:.3g} steps per CPU s"}]
     rows += scaling_rows("modal sweep", len(modal_cases), modal)
     rows += scaling_rows("time sweep", len(time_cases), timed)
-    for w, (wall, fixed) in timed.items():
-        per_worker = len(time_cases) * steps / ((wall - fixed) * w)
+    model_steps = len(time_cases) * steps
+    for w, r in timed.items():
+        per_worker, per_cpu = model_steps / (r["compute_wall"] * w), model_steps / r["compute_cpu"]
         rows.append({"metric": f"time sweep, model-steps/s per worker, {w} worker(s) / kernel",
-                     "value": per_worker / kernel, "unit": "x",
+                     "value": per_worker / kernel_wall, "unit": "x",
                      "note": f"{per_worker:.3g} model-steps/s per worker in the compute phase "
-                             f"({len(time_cases)} x {steps} steps); bound 1, issue: >= 0.8"})
+                             f"({len(time_cases)} x {steps} steps); per CPU s {per_cpu:.3g} = "
+                             f"{per_cpu / kernel_cpu:.2f}x the kernel's; bound 1, issue: >= 0.8"})
     return rows
 
 
