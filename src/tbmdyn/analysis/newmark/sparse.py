@@ -10,13 +10,15 @@ train. Everything else is the dense path's, operation for operation (docs/model.
 contact states and step stiffness (:func:`~tbmdyn.analysis.newmark.kernels.contact_slots`), the
 start acceleration made consistent with the step's mesh stiffness, the switching meshes'
 averaged stiffness as a Woodbury correction of the end state's factor (with the cached
-``K_hat^-1 g_j`` and ``G K_hat^-1 G^T``), the same output rows and full-rate statistics. The two
-paths agree to rounding (a solve instead of a product with the inverse: relative 1e-12 on a
-well-conditioned ``K_hat``).
+``K_hat^-1 g_j`` and ``G K_hat^-1 G^T``), the same output rows and full-rate statistics, the FIR
+output filter and the link forces (every step into blocks of :data:`FILTER_BLOCK_STEPS`, through
+the dense driver's decimators and link recorder). The two paths agree to rounding (a solve
+instead of a product with the inverse: relative 1e-12 on a well-conditioned ``K_hat``).
 
 :func:`integrate` (in :mod:`~tbmdyn.analysis.newmark.driver`) takes this path by itself for
 ``n >= SPARSE_MIN_DOF`` when ``K_hat`` is sparse (:func:`use_sparse`); the crossover is measured
-by ``benchmarks/bench_dof_scaling.py``.
+by ``benchmarks/bench_dof_scaling.py``. ``integrate_batch`` and the seeds' product always take the dense
+path (the same numbers at any size, at the dense cost).
 """
 
 from __future__ import annotations
@@ -40,8 +42,9 @@ from tbmdyn.analysis.newmark.problem import BlockStats, ForceCallable, MeshVaria
 __all__ = ["SPARSE_MAX_DENSITY", "SPARSE_MIN_DOF", "SparseStateCache", "integrate_sparse", "lu_solve", "use_sparse"]
 
 SPARSE_MIN_DOF = 192
-"""Size from which :func:`integrate` uses the sparse path (the dense path wins below it; measured
-crossover of ``benchmarks/bench_dof_scaling.py``: between 128 and 256 DOF on a chain)."""
+"""Size from which :func:`integrate` uses the sparse path (the dense path wins below it): the
+crossover measured by ``benchmarks/bench_dof_scaling.py`` on drive trains, 182-210 DOF over the
+runs of benchmarks/README.md (the two paths within 10 % of each other from 160 to 225 DOF)."""
 FILTER_BLOCK_STEPS = 4096
 """Steps per kernel call when every step is kept for the filter or the link forces (bounds the
 buffers; the dense driver's block)."""
