@@ -124,3 +124,18 @@ def test_a_sweep_killed_on_the_object_path_loses_only_the_cases_in_flight(tmp_pa
     assert list(after["status"].values) == ["done"] * 6
     np.testing.assert_array_equal(after["freq_9"].values[:3], before)
     assert not (tmp_path / ".k.nc.lock").exists()
+
+
+@pytest.mark.parametrize("url, needle", [
+    ("foo://x/s.nc", "cannot open this URL (ValueError: Protocol not known: foo)"),
+    ("memory://x/s.txt", "use a name ending in .nc"),
+])
+def test_a_bad_url_is_one_line_and_exit_2(url, needle):
+    from typer.testing import CliRunner
+
+    from tbmdyn.cli import app
+
+    r = CliRunner().invoke(app, ["sweep", "--vary", "operation.speed_rpm=4", "--metric", "freq:2", "-o", url])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and url in lines[0]
