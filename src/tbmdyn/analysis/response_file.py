@@ -12,10 +12,13 @@ The internal link loads (``--save-links``) share a ``link`` dimension, forces (N
 ``link_force`` and moments (N m: shaft torques, tilting moments) in ``link_moment``, each missing
 on the other kind; ``link_units`` names each load's unit.
 
-The time series are stored as 32-bit floats by default (7 significant digits) with zlib
-compression and byte shuffling in chunks of one DOF over at most :data:`CHUNK_ROWS` samples;
-``precision="double"`` keeps every bit. The static state and the time are always 64-bit. The
-chunks are shuffled and compressed here, several at once, and stored as HDF5 would store them.
+The time series are stored as 32-bit floats by default (7 significant digits) with deflate
+(zlib) compression at level 1 and byte shuffling in chunks of one DOF over at most
+:data:`CHUNK_ROWS` samples; ``precision="double"`` keeps every bit. The static state and the time
+are always 64-bit. The chunks are shuffled and deflated here (by ISA-L's deflate, :mod:`isal`,
+when it is installed: about a tenth of zlib's time for a chunk a few per cent larger; else by
+:mod:`zlib`), several at once, and stored as HDF5 would store them: standard zlib streams that
+any HDF5 or netCDF-4 reader inflates.
 """
 
 from __future__ import annotations
@@ -42,7 +45,9 @@ DATASET_VERSION = 2
 """``tbmdyn_dataset`` attribute: 2 since the CF layout (version 1 had mixed-unit variables)."""
 CHUNK_ROWS = 16384
 """Samples per chunk along time (one DOF per chunk)."""
-COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+COMPRESSION = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
+"""HDF5 filters of the time series: byte shuffle, then deflate level 1 (the fastest level; the
+samples' low mantissa bytes are noise, so higher levels save only a per cent or two)."""
 PRECISIONS = {"single": np.float32, "double": np.float64}
 
 
@@ -285,9 +290,20 @@ def _write_masked(f, name: str, dims: tuple[str, ...], values: np.ndarray, mask:
     v.attrs.update(attrs)
 
 
-def _encode(part: np.ndarray) -> bytes:
+def deflate_function() -> Callable[[bytes, int], bytes]:
+    """The zlib-format deflate the chunks are compressed with: ISA-L's (:func:`isal.isal_zlib.compress`)
+    when :mod:`isal` is installed, else :func:`zlib.compress`. Both write standard zlib streams
+    (any inflate reads them back to the same bytes); only the compressed sizes differ."""
+    try:
+        from isal import isal_zlib
+    except ImportError:  # a platform without isal's wheels: the standard library's deflate
+        return zlib.compress
+    return isal_zlib.compress
+
+
+def _encode(part: np.ndarray, deflate: Callable[[bytes, int], bytes] = zlib.compress) -> bytes:
     """One chunk through the dataset's filters, as HDF5 applies them: byte shuffle, then deflate."""
-    return zlib.compress(part.view(np.uint8).reshape(-1, part.itemsize).T.tobytes(), COMPRESSION["compression_opts"])
+    return deflate(part.view(np.uint8).reshape(-1, part.itemsize).T.tobytes(), COMPRESSION["compression_opts"])
 
 
 COLUMN_BATCH = 8
@@ -311,6 +327,7 @@ def _write_chunks(dataset, values: np.ndarray, cols: np.ndarray, dtype, rows: in
     written, the last one padded with the fill value as HDF5 pads it."""
     n = values.shape[0]
     dsid = dataset.id
+    deflate = deflate_function()
 
     def submit(batch: np.ndarray) -> list:
         block = _columns_of(values, batch, dtype)
@@ -320,7 +337,7 @@ def _write_chunks(dataset, values: np.ndarray, cols: np.ndarray, dtype, rows: in
                 part = col[r0:r0 + rows]
                 if len(part) < rows:
                     part = np.concatenate([part, np.full(rows - len(part), np.nan, dtype)])
-                jobs.append(((r0, int(j)), pool.submit(_encode, part)))
+                jobs.append(((r0, int(j)), pool.submit(_encode, part, deflate)))
         return jobs
 
     batches = [cols[i:i + COLUMN_BATCH] for i in range(0, len(cols), COLUMN_BATCH)]

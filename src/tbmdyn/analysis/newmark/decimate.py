@@ -36,18 +36,33 @@ PASS_FRACTION = 0.4
 
 @njit(cache=True, nogil=True, boundscheck=False)
 def fir_rows(seg, taps, factor, out):
-    """``out[r] = sum_l taps[l] seg[r factor + l]`` (each row an axpy over the contiguous DOFs)."""
+    """``out[r] = sum_l taps[l] seg[r factor + l]`` (each row a sum of axpys over the contiguous DOFs).
+
+    The lags are taken four at a time, ``row += (c0 x0 + c1 x1) + (c2 x2 + c3 x3)``, then the
+    remaining one by one: a row is read and written once per four lags instead of once per lag
+    (the per-lag axpy was bound by those stores), 1.3-1.7x faster. The order of the sums is fixed
+    by the taps alone, so a row is the same bit for bit however the steps reach the filter.
+    """
     n = seg.shape[1]
+    n_taps = taps.shape[0]
     for r in range(out.shape[0]):
         row = out[r]
         for i in range(n):
             row[i] = 0.0
         base = r * factor
-        for lag in range(taps.shape[0]):
+        lag = 0
+        while lag + 4 <= n_taps:
+            c0, c1, c2, c3 = taps[lag], taps[lag + 1], taps[lag + 2], taps[lag + 3]
+            s0, s1, s2, s3 = seg[base + lag], seg[base + lag + 1], seg[base + lag + 2], seg[base + lag + 3]
+            for i in range(n):
+                row[i] += (c0 * s0[i] + c1 * s1[i]) + (c2 * s2[i] + c3 * s3[i])
+            lag += 4
+        while lag < n_taps:
             c = taps[lag]
             src = seg[base + lag]
             for i in range(n):
                 row[i] += c * src[i]
+            lag += 1
 
 
 @dataclass(frozen=True)
@@ -158,17 +173,25 @@ def design_taps(factor: int, width: float) -> np.ndarray:
 def design(factor: int) -> FirDesign:
     """The anti-alias filter for keeping every ``factor``-th step (``factor >= 2``).
 
-    Widths in Nyquist units of each stage's input. One stage: pass band to ``0.4 f_out``, stop
-    band from ``0.6 f_out``. Two stages (``factor = N1 M``): the first, at the step rate, keeps
-    ``[0, 0.4 f_out]`` clean of what thinning by N1 folds into it (stop band from
+    Each stage is designed for its own band edges, widths in Nyquist units of its input rate
+    (the Kaiser transition band is centred on the cut-off). One stage, input rate
+    ``factor f_out``: pass band to ``0.4 f_out``, stop band from ``0.6 f_out``, width
+    ``0.2 f_out / (factor f_out / 2)``. Two stages (``factor = N1 M``): the first, at the step
+    rate, keeps ``[0, 0.4 f_out]`` clean of what thinning by N1 folds into it (stop band from
     ``(M - 0.4) f_out``); the second is the one-stage filter for the factor M.
     """
     for m in (2, 3):
         if factor % m == 0 and factor // m >= 2:
             n1 = factor // m
             first = _stage(n1, 2.0 * (m - 2.0 * PASS_FRACTION) / factor)
-            return FirDesign((first, _stage(m, (1.0 - 2.0 * PASS_FRACTION) / m)), factor)
-    return FirDesign((_stage(factor, (1.0 - 2.0 * PASS_FRACTION) / factor),), factor)
+            return FirDesign((first, _stage(m, _one_stage_width(m))), factor)
+    return FirDesign((_stage(factor, _one_stage_width(factor)),), factor)
+
+
+def _one_stage_width(factor: int) -> float:
+    """Transition width (Nyquist units of the input) of a one-stage filter thinning by ``factor``:
+    ``0.4 f_out .. 0.6 f_out`` at the input rate ``factor f_out``."""
+    return 2.0 * (1.0 - 2.0 * PASS_FRACTION) / factor
 
 
 class _StageDecimator:
