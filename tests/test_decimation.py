@@ -111,3 +111,34 @@ def test_filtered_output_does_not_depend_on_the_chunking():
     np.testing.assert_allclose(a.displacement, b.displacement, rtol=1e-12, atol=1e-15 * np.abs(a.displacement).max())
     np.testing.assert_allclose(a.acceleration, b.acceleration, rtol=1e-12, atol=1e-12 * np.abs(a.acceleration).max())
     assert a.displacement.shape == raw.displacement[::7].shape
+
+
+@pytest.mark.parametrize("factor", [2, 3, 4, 5, 6, 7, 10, 20])
+def test_every_filter_meets_the_documented_band_edges(factor):
+    """docs/model.md §9 for every design, from the equivalent single-rate taps by ``freqz`` (output
+    rate 1): pass band to 0.4 within 1e-5 of 1, below 1e-5 wherever thinning folds content into
+    [0, 0.4], -6 dB at the cut-off 0.5 (each Kaiser stage is centred there). The 120 dB designs
+    reach 1.1e-6 and 2.5e-6; the bound leaves a decade for the window's approximation."""
+    fir = design(factor)
+    f, h = freqz(fir.taps, worN=1 << 15, fs=float(factor))
+    a = np.abs(h)
+    assert np.max(np.abs(a[f <= 0.4] - 1.0)) < 1e-5
+    folded = np.abs(f - np.round(f))
+    assert np.max(a[(f >= 0.6) & (folded <= 0.4)]) < 1e-5
+    assert np.interp(0.5, f, a) == pytest.approx(0.5, abs=0.01)
+
+
+def test_the_stages_are_no_longer_than_their_band_edges_need():
+    """The work per step and DOF (taps / cumulative thinning) of the default N = 10: 71/5 + 81/10 =
+    22.3 multiply-adds; a stage designed for a transition band half as wide (the former second
+    stage, 159 taps) would cost 30. The length follows kaiserord's estimate for the stage's own
+    band edges, rounded up to the next odd length with L - 1 a multiple of the factor."""
+    from scipy.signal import kaiserord
+
+    fir = design(10)
+    assert [len(st.taps) for st in fir.stages] == [71, 81]
+    work = sum(len(st.taps) / np.prod([s.factor for s in fir.stages[: k + 1]]) for k, st in enumerate(fir.stages))
+    assert work == pytest.approx(22.3)
+    second = fir.stages[1]  # thinning by 2 at twice the output rate: 0.4 .. 0.6 is 0.2 of its Nyquist 1
+    need, _ = kaiserord(120.0, 0.2)
+    assert need <= len(second.taps) < need + 2 * second.factor
