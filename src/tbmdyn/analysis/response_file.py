@@ -301,44 +301,41 @@ def deflate_function() -> Callable[[bytes, int], bytes]:
     return isal_zlib.compress
 
 
-def _encode(part: np.ndarray, deflate: Callable[[bytes, int], bytes] = zlib.compress) -> bytes:
-    """One chunk through the dataset's filters, as HDF5 applies them: byte shuffle, then deflate."""
-    return deflate(part.view(np.uint8).reshape(-1, part.itemsize).T.tobytes(), COMPRESSION["compression_opts"])
-
-
 COLUMN_BATCH = 8
 """Columns converted and compressed together (memory stays bounded: two batches at a time)."""
 
 
-def _columns_of(values: np.ndarray, cols: np.ndarray, dtype) -> np.ndarray:
-    """``values[:, cols]`` in ``dtype`` as contiguous columns ``(len(cols), n)``, converted by
-    blocks of rows (a strided column read per column is several times slower)."""
-    out = np.empty((len(cols), values.shape[0]), dtype)
-    for r0 in range(0, values.shape[0], 4096):
-        out[:, r0:r0 + 4096] = values[r0:r0 + 4096, cols].T
-    return out
+def _shuffled_chunks(values: np.ndarray, cols: np.ndarray, dtype, rows: int) -> np.ndarray:
+    """``values[:, cols]`` in ``dtype``, cut into chunks of ``rows`` samples per column (the last
+    padded with the fill value NaN, as HDF5 pads it) and byte-shuffled as HDF5's shuffle filter
+    does: ``(len(cols), n_chunks, itemsize, rows)`` bytes, each ``[k, c]`` one chunk's filter
+    input. The columns are gathered by blocks of rows (a strided read per column is several
+    times slower) and the bytes of all chunks shuffled in one transposing copy."""
+    n = values.shape[0]
+    n_chunks = -(-n // rows)
+    block = np.empty((len(cols), n_chunks * rows), dtype)
+    block[:, n:] = np.nan
+    for r0 in range(0, n, 1024):
+        r1 = min(n, r0 + 1024)
+        block[:, r0:r1] = values[r0:r1, cols].T
+    size = block.itemsize
+    return block.view(np.uint8).reshape(len(cols), n_chunks, rows, size).transpose(0, 1, 3, 2).copy()
 
 
 def _write_chunks(dataset, values: np.ndarray, cols: np.ndarray, dtype, rows: int, pool: ThreadPoolExecutor) -> None:
     """Columns ``cols`` of ``values`` into the chunked, compressed ``dataset`` (chunks of ``rows``
-    samples of one column): each chunk shuffled and deflated here, several at once in the threads
-    of ``pool`` (zlib releases the interpreter lock; the next batch of columns is compressed while
-    this one is stored), and stored as it is (``write_direct_chunk``): the chunks HDF5 would have
-    written, the last one padded with the fill value as HDF5 pads it."""
-    n = values.shape[0]
+    samples of one column): the chunks shuffled here (:func:`_shuffled_chunks`) and deflated
+    several at once in the threads of ``pool`` (the next batch of columns is prepared while this
+    one is stored), and stored as they are (``write_direct_chunk``): the chunks HDF5 would have
+    written with the same deflate."""
     dsid = dataset.id
     deflate = deflate_function()
+    level = COMPRESSION["compression_opts"]
 
     def submit(batch: np.ndarray) -> list:
-        block = _columns_of(values, batch, dtype)
-        jobs = []
-        for col, j in zip(block, batch, strict=True):
-            for r0 in range(0, n, rows):
-                part = col[r0:r0 + rows]
-                if len(part) < rows:
-                    part = np.concatenate([part, np.full(rows - len(part), np.nan, dtype)])
-                jobs.append(((r0, int(j)), pool.submit(_encode, part, deflate)))
-        return jobs
+        shuffled = _shuffled_chunks(values, batch, dtype, rows)
+        return [((c * rows, int(j)), pool.submit(deflate, shuffled[k, c], level))
+                for k, j in enumerate(batch) for c in range(shuffled.shape[1])]
 
     batches = [cols[i:i + COLUMN_BATCH] for i in range(0, len(cols), COLUMN_BATCH)]
     ahead = submit(batches[0]) if batches else []
