@@ -99,8 +99,10 @@ def main(duration: str = "60") -> None:
     kernel = _kernel_seconds(steps)
     print(f"load average {os.getloadavg()[0]:.1f}; `import tbmdyn.cli` {cli_import:.2f} s; run 1 (fresh): {w1:.2f} s "
           f"wall, {c1:.2f} s CPU; run 2 (same process): {w2:.2f} s wall, {c2:.2f} s CPU; imports in the command and "
-          f"kernel loading ~ {w1 - w2:.2f} s")
-    print(f"the Newmark kernel alone, {steps} steps, in this process: {kernel:.2f} s")
+          f"kernel loading ~ {w1 - w2:.2f} s wall, {c1 - c2:.2f} s CPU")
+    print(f"the Newmark kernel alone, {steps} steps, in this process: {kernel:.2f} s; run 1 / kernel: "
+          f"{w1 / kernel:.2f}x wall, {c1 / kernel:.2f}x CPU; run 2 / kernel: {w2 / kernel:.2f}x wall, "
+          f"{c2 / kernel:.2f}x CPU")
     print("| phase | wall s | CPU s | share of run 2 |\n|---|---|---|---|")
     for label, (wall, cpu) in table.items():
         print(f"| {label} | {wall:.3f} | {cpu:.3f} | {100 * wall / w2:.0f} % |")
