@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 from pathlib import Path
 from typing import Annotated
 
@@ -116,10 +117,12 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
                         output_every=output_every, transient=transient, save_forces=save_forces, force_dt=force_dt,
                         save_links=patterns, save_accelerations=save_accelerations, double=double)
         return
+    importer = _import_in_background(*WRITER_MODULES)
     with ProgressBar("integrating") as advance:
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
                               save_forces=save_forces, force_dt=force_dt, on_progress=advance,
                               save_links=patterns, save_accelerations=save_accelerations)
+    importer.join()
     result.to_netcdf(output, precision="double" if double else "single", legacy=legacy_variables)
     table = result.body_summary_table(transient, units="display")  # the printed table: mm, mrad
     if summary_json is not None:  # the file: SI, each row's unit named
@@ -137,6 +140,32 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
     print_summary(table, result, output)
     if result.links is not None:
         print_link_summary(result.link_summary(transient))
+
+
+WRITER_MODULES = ("h5netcdf", "isal.isal_zlib", "tbmdyn.analysis.response_file", "rich.table")
+"""What ``simulate`` needs only after the integration: the NetCDF writer and the summary table."""
+
+
+def _import_in_background(*names: str) -> threading.Thread:
+    """Import ``names`` in a thread while the caller integrates (the kernel releases the
+    interpreter lock and the second core has room beside the load and filter threads): about
+    0.1 s of start-up off the command's critical path. These libraries share no module with what
+    the integration imports meanwhile (numba, scipy), so the two cannot wait on each other's
+    import locks. A failing import is skipped quietly: the caller's own import then raises it
+    where the module is used (``isal`` may be missing: the writer then deflates with zlib).
+    Join the thread before using the modules."""
+    import importlib
+
+    def work() -> None:
+        for name in names:
+            try:
+                importlib.import_module(name)
+            except Exception:  # raised again, with its message, where the caller imports it
+                continue
+
+    thread = threading.Thread(target=work, name="tbmdyn-imports")
+    thread.start()
+    return thread
 
 
 def _refuse_with_events(**given: object) -> None:
