@@ -142,8 +142,11 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
         print_link_summary(result.link_summary(transient))
 
 
-WRITER_MODULES = ("h5netcdf", "isal.isal_zlib", "tbmdyn.analysis.response_file", "rich.table")
-"""What ``simulate`` needs only after the integration: the NetCDF writer and the summary table."""
+WRITER_MODULES = ("tbmdyn.machine.describe", "h5netcdf", "h5netcdf.legacyapi", "h5py._hl.dims", "isal.isal_zlib",
+                  "tbmdyn.analysis.response_file", "rich.console", "rich.table")
+"""What ``simulate`` imports only after the integration: the result's attributes, the NetCDF
+writer (with the submodules h5netcdf and h5py load on first use) and the summary table. A name a
+library version does not have is skipped (:func:`_import_in_background`)."""
 
 
 def _import_in_background(*names: str) -> threading.Thread:
