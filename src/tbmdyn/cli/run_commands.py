@@ -165,9 +165,10 @@ def one_blas_thread_for_the_run() -> None:
 
 
 def _import_in_background(*names: str) -> threading.Thread:
-    """Import ``names`` in a thread while the caller integrates (the kernel releases the
-    interpreter lock and the second core has room beside the load and filter threads): about
-    0.1 s of start-up off the command's critical path. These libraries share no module with what
+    """Import ``names`` in a thread while the caller sets up and integrates (numba's loading of
+    the cached kernels and the kernel itself release the interpreter lock, and the second core
+    has room beside the load and filter threads): about 0.1 s of start-up off the command's
+    critical path. These libraries share no module with what
     the integration imports meanwhile (numba, scipy), so the two cannot wait on each other's
     import locks. A failing import is skipped quietly: the caller's own import then raises it
     where the module is used (``isal`` may be missing: the writer then deflates with zlib).
