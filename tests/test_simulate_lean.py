@@ -11,7 +11,6 @@ the FIR filter run in a worker thread beside the kernel gives the rows of filter
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
@@ -49,35 +48,6 @@ def test_simulate_does_not_load_the_other_commands_libraries(tmp_path):
     assert {"numba", "tbmdyn.analysis.newmark.kernels", "h5netcdf"} <= modules
     rows = json.loads((tmp_path / "s.json").read_text())["rows"]
     assert {(r["body"], r["component"]) for r in rows} >= {("center", "z"), ("pinion1", "radial")}
-
-
-BLAS_PROBE = """
-import json, runpy, sys
-sys.argv = ["tbmdyn", "simulate", "-o", sys.argv[1], "--duration", "0.02"]
-try:
-    runpy.run_module("tbmdyn", run_name="__main__")
-except SystemExit as exc:
-    code = exc.code
-import threadpoolctl
-pools = [(i["internal_api"], i["num_threads"]) for i in threadpoolctl.threadpool_info()]
-print(json.dumps({"code": code, "pools": pools}))
-"""
-
-
-def test_simulate_runs_with_one_blas_thread(tmp_path):
-    """tbmdyn.runtime's policy in the command (two OpenBLAS threads made the 64-DOF set-up several
-    times slower on a busy 2-core machine): every BLAS pool the run loaded has one thread, with
-    no thread variable set by the caller."""
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
-                                                             "MKL_NUM_THREADS")}
-    proc = subprocess.run([sys.executable, "-c", BLAS_PROBE, str(tmp_path / "run.nc")], capture_output=True,
-                          text=True, timeout=600, env=env)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    doc = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert doc["code"] in (0, None)
-    blas = [n for api_name, n in doc["pools"] if api_name in ("openblas", "mkl", "blis")]
-    assert len(blas) >= 2, doc["pools"]  # numpy's and scipy's
-    assert set(blas) == {1}, doc["pools"]
 
 
 def test_force_rows_in_one_pass_equal_the_numpy_composition():

@@ -59,7 +59,6 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
                  "--event", help="NAME:PARAM=VALUE,... (as `tbmdyn events`), repeatable: the nonlinear solver "
                  "with backlash through these events together")] = None) -> None:
     """Time response through the machine's loads (Newmark, or --scheme exponential); prints a per-body summary."""
-    one_blas_thread_for_the_run()
     from tbmdyn import api
     from tbmdyn.files import check_free_space, check_output_file, same_file
 
@@ -148,20 +147,6 @@ WRITER_MODULES = ("tbmdyn.machine.describe", "h5netcdf", "h5netcdf.legacyapi", "
 """What ``simulate`` imports only after the integration: the result's attributes, the NetCDF
 writer (with the submodules h5netcdf and h5py load on first use) and the summary table. A name a
 library version does not have is skipped (:func:`_import_in_background`)."""
-
-
-def one_blas_thread_for_the_run() -> None:
-    """One BLAS thread in this process, as :mod:`tbmdyn.runtime` asks (the same numbers; the
-    matrices are 64 x 64): through the environment when numpy and scipy are not loaded yet (no
-    cost; variables the user set are kept), else by limiting the loaded pools. With the default
-    two OpenBLAS threads on a busy 2-core machine the model build and the run's set-up (a few
-    64 x 64 eigen-decompositions, products and solves) took 0.3-0.8 s of wall time instead of
-    0.05 s, before the kernel; the results are bitwise the same."""
-    from tbmdyn.runtime import single_thread_blas, single_thread_blas_env
-
-    single_thread_blas_env()
-    if "numpy" in sys.modules or "scipy" in sys.modules:
-        single_thread_blas()
 
 
 def _import_in_background(*names: str) -> threading.Thread:
