@@ -67,6 +67,9 @@ def _wrap(acc: dict, module: str, path: str, label: str) -> None:
 
 
 def main(duration: str = "60") -> None:
+    from tbmdyn.runtime import single_thread_blas_env
+
+    single_thread_blas_env()  # as `tbmdyn.cli.main` does before numpy loads: the command's one BLAS thread
     t = time.perf_counter()
     from tbmdyn.cli import app
 
