@@ -12,10 +12,13 @@ The internal link loads (``--save-links``) share a ``link`` dimension, forces (N
 ``link_force`` and moments (N m: shaft torques, tilting moments) in ``link_moment``, each missing
 on the other kind; ``link_units`` names each load's unit.
 
-The time series are stored as 32-bit floats by default (7 significant digits) with zlib
-compression and byte shuffling in chunks of one DOF over at most :data:`CHUNK_ROWS` samples;
-``precision="double"`` keeps every bit. The static state and the time are always 64-bit. The
-chunks are shuffled and compressed here, several at once, and stored as HDF5 would store them.
+The time series are stored as 32-bit floats by default (7 significant digits) with deflate
+(zlib) compression at level 1 and byte shuffling in chunks of one DOF over at most
+:data:`CHUNK_ROWS` samples; ``precision="double"`` keeps every bit. The static state and the time
+are always 64-bit. The chunks are shuffled and deflated here (by ISA-L's deflate, :mod:`isal`,
+when it is installed: about a tenth of zlib's time for a chunk a few per cent larger; else by
+:mod:`zlib`), several at once, and stored as HDF5 would store them: standard zlib streams that
+any HDF5 or netCDF-4 reader inflates.
 """
 
 from __future__ import annotations
@@ -42,7 +45,9 @@ DATASET_VERSION = 2
 """``tbmdyn_dataset`` attribute: 2 since the CF layout (version 1 had mixed-unit variables)."""
 CHUNK_ROWS = 16384
 """Samples per chunk along time (one DOF per chunk)."""
-COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+COMPRESSION = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
+"""HDF5 filters of the time series: byte shuffle, then deflate level 1 (the fastest level; the
+samples' low mantissa bytes are noise, so higher levels save only a per cent or two)."""
 PRECISIONS = {"single": np.float32, "double": np.float64}
 
 
@@ -285,43 +290,52 @@ def _write_masked(f, name: str, dims: tuple[str, ...], values: np.ndarray, mask:
     v.attrs.update(attrs)
 
 
-def _encode(part: np.ndarray) -> bytes:
-    """One chunk through the dataset's filters, as HDF5 applies them: byte shuffle, then deflate."""
-    return zlib.compress(part.view(np.uint8).reshape(-1, part.itemsize).T.tobytes(), COMPRESSION["compression_opts"])
+def deflate_function() -> Callable[[bytes, int], bytes]:
+    """The zlib-format deflate the chunks are compressed with: ISA-L's (:func:`isal.isal_zlib.compress`)
+    when :mod:`isal` is installed, else :func:`zlib.compress`. Both write standard zlib streams
+    (any inflate reads them back to the same bytes); only the compressed sizes differ."""
+    try:
+        from isal import isal_zlib
+    except ImportError:  # a platform without isal's wheels: the standard library's deflate
+        return zlib.compress
+    return isal_zlib.compress
 
 
 COLUMN_BATCH = 8
 """Columns converted and compressed together (memory stays bounded: two batches at a time)."""
 
 
-def _columns_of(values: np.ndarray, cols: np.ndarray, dtype) -> np.ndarray:
-    """``values[:, cols]`` in ``dtype`` as contiguous columns ``(len(cols), n)``, converted by
-    blocks of rows (a strided column read per column is several times slower)."""
-    out = np.empty((len(cols), values.shape[0]), dtype)
-    for r0 in range(0, values.shape[0], 4096):
-        out[:, r0:r0 + 4096] = values[r0:r0 + 4096, cols].T
-    return out
+def _shuffled_chunks(values: np.ndarray, cols: np.ndarray, dtype, rows: int) -> np.ndarray:
+    """``values[:, cols]`` in ``dtype``, cut into chunks of ``rows`` samples per column (the last
+    padded with the fill value NaN, as HDF5 pads it) and byte-shuffled as HDF5's shuffle filter
+    does: ``(len(cols), n_chunks, itemsize, rows)`` bytes, each ``[k, c]`` one chunk's filter
+    input. The columns are gathered by blocks of rows (a strided read per column is several
+    times slower) and the bytes of all chunks shuffled in one transposing copy."""
+    n = values.shape[0]
+    n_chunks = -(-n // rows)
+    block = np.empty((len(cols), n_chunks * rows), dtype)
+    block[:, n:] = np.nan
+    for r0 in range(0, n, 1024):
+        r1 = min(n, r0 + 1024)
+        block[:, r0:r1] = values[r0:r1, cols].T
+    size = block.itemsize
+    return block.view(np.uint8).reshape(len(cols), n_chunks, rows, size).transpose(0, 1, 3, 2).copy()
 
 
 def _write_chunks(dataset, values: np.ndarray, cols: np.ndarray, dtype, rows: int, pool: ThreadPoolExecutor) -> None:
     """Columns ``cols`` of ``values`` into the chunked, compressed ``dataset`` (chunks of ``rows``
-    samples of one column): each chunk shuffled and deflated here, several at once in the threads
-    of ``pool`` (zlib releases the interpreter lock; the next batch of columns is compressed while
-    this one is stored), and stored as it is (``write_direct_chunk``): the chunks HDF5 would have
-    written, the last one padded with the fill value as HDF5 pads it."""
-    n = values.shape[0]
+    samples of one column): the chunks shuffled here (:func:`_shuffled_chunks`) and deflated
+    several at once in the threads of ``pool`` (the next batch of columns is prepared while this
+    one is stored), and stored as they are (``write_direct_chunk``): the chunks HDF5 would have
+    written with the same deflate."""
     dsid = dataset.id
+    deflate = deflate_function()
+    level = COMPRESSION["compression_opts"]
 
     def submit(batch: np.ndarray) -> list:
-        block = _columns_of(values, batch, dtype)
-        jobs = []
-        for col, j in zip(block, batch, strict=True):
-            for r0 in range(0, n, rows):
-                part = col[r0:r0 + rows]
-                if len(part) < rows:
-                    part = np.concatenate([part, np.full(rows - len(part), np.nan, dtype)])
-                jobs.append(((r0, int(j)), pool.submit(_encode, part)))
-        return jobs
+        shuffled = _shuffled_chunks(values, batch, dtype, rows)
+        return [((c * rows, int(j)), pool.submit(deflate, shuffled[k, c], level))
+                for k, j in enumerate(batch) for c in range(shuffled.shape[1])]
 
     batches = [cols[i:i + COLUMN_BATCH] for i in range(0, len(cols), COLUMN_BATCH)]
     ahead = submit(batches[0]) if batches else []
