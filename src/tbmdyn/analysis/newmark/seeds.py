@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,9 +37,36 @@ from tbmdyn.analysis.newmark.seed_kernels import seeds_chunk
 from tbmdyn.runtime import one_blas_thread
 
 PRODUCTS = ("exact", "blas")
-SEED_BLOCK = 16
-"""With the exact product, the realisations advance through each chunk in blocks of this many (their
-states and work rows stay in cache); the BLAS product takes them all at once."""
+SEED_BLOCK = 64
+"""The realisations advance through each chunk in blocks of this many: one block's ``(n, B)`` states
+and work arrays stay in the core's L2 cache (64 of 64 DOFs: 32 KiB each), and 64 columns fill the
+SIMD loops of the products (fewer columns cost more per realisation: the matrix entries are loaded
+once for the block)."""
+
+
+@dataclass
+class SeedBlock:
+    """Realisations ``lo .. hi - 1`` laid out for :func:`seeds_chunk`: states and work ``(n, B)``."""
+
+    lo: int
+    hi: int
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    work: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, X: np.ndarray, V: np.ndarray, A: np.ndarray, lo: int, hi: int, n_mesh: int) -> SeedBlock:
+        """The block of rows ``lo:hi`` of the ``(count, n)`` states, transposed."""
+        n, nb = X.shape[1], hi - lo
+        work = tuple(np.empty((n, nb)) for _ in range(4)) + (np.empty((max(4, n_mesh), nb)),
+                                                             np.empty((n, 4, nb)), np.empty(nb, np.bool_))
+        return cls(lo, hi, *(np.ascontiguousarray(S[lo:hi].T) for S in (X, V, A)), work)
+
+    def back(self, X: np.ndarray, V: np.ndarray, A: np.ndarray) -> None:
+        """The block's states into rows ``lo:hi`` of the ``(count, n)`` states."""
+        for S, own in zip((X, V, A), (self.x, self.v, self.a), strict=True):
+            S[self.lo : self.hi] = own.T
 
 
 def blas_requested(product: str) -> bool:
@@ -163,13 +191,11 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
           gamma / beta - 1.0, dt * (gamma / (2.0 * beta) - 1.0))
     model.start(co[0], co[1])
     blas = blas_requested(product)
-    block = count if blas else SEED_BLOCK
     n_out = n_steps // output_every + 1
     A = np.empty((count, n))
     out_x = np.empty((count, n_out, n))
     out_v = np.empty((count, n_out, n))
     out_a = np.empty((count, n_out if store_acceleration else 0, n))
-    work = [np.empty((count, n)) for _ in range(4)]
     stats = np.zeros((count, n_out, n, 4))
     stats[..., 2] = np.inf
     stats[..., 3] = -np.inf
@@ -222,6 +248,7 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     minv_g = np.ascontiguousarray(m.minv_g) if m.n_mesh else np.zeros((1, n))
     preload = np.ascontiguousarray(m.preload) if m.n_mesh else np.zeros(1)
     failed = np.full(count, -1, np.int64)
+    blocks = [SeedBlock.of(X, V, A, b0, min(count, b0 + SEED_BLOCK), m.n_mesh) for b0 in range(0, count, SEED_BLOCK)]
     with one_blas_thread() if blas else contextlib.nullcontext():  # one core: the BLAS too
         while True:
             k_first = 1 if i_start == 0 else 0
@@ -232,20 +259,21 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                 k_hi = min(rows, k_lo + sub)
                 kp0, ep0 = kprev.copy(), eprev.copy()
                 first_bad = []
-                for b0 in range(0, count, block):  # a block's states stay in cache through the chunk
-                    b1 = min(count, b0 + block)
+                for blk in blocks:  # a block's states stay in cache through the chunk
                     kprev[:], eprev[:] = kp0, ep0  # every block starts from the chunk's mesh state
-                    bb = slice(b0, b1)
-                    bad = seeds_chunk(X[bb], V[bb], A[bb], F[bb], k_lo, k_hi, i_start, slots, kstep, nsw, te,
+                    bb = slice(blk.lo, blk.hi)
+                    bad = seeds_chunk(blk.x, blk.v, blk.a, F[bb], k_lo, k_hi, i_start, slots, kstep, nsw, te,
                                       m.use_te, m.n_mesh, cache.kinv_t, cache.fstate, cache.kstate, cache.ug,
                                       cache.gug, gvec, minv_g, preload, m.m_diag, not m.m_is_diag, m.m_ptr, m.m_idx,
                                       m.m_val, m.c_diag, c_dense, use_c_dense, m.c_rows, m.c_ptr, m.c_idx, m.c_val,
                                       *co, dt, gamma, output_every, out_x[bb], out_v[bb], out_a[bb],
-                                      store_acceleration, *(w[bb] for w in work), blas, failed[bb], kprev, eprev,
+                                      store_acceleration, *blk.work, blas, failed[bb], kprev, eprev,
                                       write_full, k_lo, *(f[bb] for f in full), stats[bb])
                     if bad >= 0:
-                        first_bad.append((bad, b0 + int(np.flatnonzero(failed[bb] >= 0)[0])))
+                        first_bad.append((bad, blk.lo + int(np.flatnonzero(failed[bb] >= 0)[0])))
                 if first_bad:  # the earliest failing step (lowest realisation on a tie)
+                    for blk in blocks:
+                        blk.back(X, V, A)
                     bad, b = min(first_bad)
                     raise fail(b, i_start + bad, m.replay(X[b], V[b], A[b], F[b, bad], int(slots[bad]),
                                                           te[bad] if m.use_te else te, co, dt, gamma))
@@ -271,6 +299,8 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
             F = force_rows(i_start, i_stop)
             terms = m.chunk_terms(t0, dt, i_start, i_stop)
 
+    for blk in blocks:
+        blk.back(X, V, A)
     for decs in decimators:
         for dec in decs:
             dec.finish()
