@@ -25,20 +25,24 @@ import numpy as np
 from numba import njit
 
 
-def exact_product(At, Y, out):
+def exact_product(At, Y, out, fresh):
     """``out += At.T @ Y`` over the columns of ``Y`` ``(n, B)``: :func:`axpy_matvec`'s sums per column.
 
     ``out[i, b]`` receives, for every column ``b``, the partial sums of ``axpy_matvec(At, Y[:, b],
-    out[:, b])`` in the same order (per block of eight rows of ``At``: a fixed tree of eight
-    products, added to ``out``); the loop over the columns is innermost, so one matrix entry
-    serves all of them and the lanes of a SIMD register hold different columns.
+    out[:, b])`` in the same order: per block of eight rows of ``At`` a fixed tree of eight
+    products, the blocks added to ``out`` in ascending order. The block loop is outermost (the
+    block's eight rows of ``Y`` stay in L1 while ``out`` streams past them) and the loop over the
+    columns innermost, so one matrix entry serves every column and a SIMD register's lanes hold
+    different columns. ``fresh``: ``out`` is taken as zeros (the first block is added to 0.0
+    instead of read from ``out``: the same sums).
     """
     n = Y.shape[0]
     m = out.shape[0]
     nb = Y.shape[1]
-    for i in range(m):
-        j = 0
-        while j + 8 <= n:
+    j = 0
+    while j + 8 <= n:
+        first = fresh and j == 0
+        for i in range(m):
             k0 = At[j, i]
             k1 = At[j + 1, i]
             k2 = At[j + 2, i]
@@ -47,15 +51,22 @@ def exact_product(At, Y, out):
             k5 = At[j + 5, i]
             k6 = At[j + 6, i]
             k7 = At[j + 7, i]
-            for b in range(nb):
-                out[i, b] += (((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
-                              + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
-            j += 8
-        while j < n:
+            if first:
+                for b in range(nb):
+                    out[i, b] = 0.0 + (((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
+                                       + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
+            else:
+                for b in range(nb):
+                    out[i, b] += (((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
+                                  + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
+        j += 8
+    while j < n:
+        first = fresh and j == 0
+        for i in range(m):
             kj = At[j, i]
             for b in range(nb):
-                out[i, b] += kj * Y[j, b]
-            j += 1
+                out[i, b] = (0.0 if first else out[i, b]) + kj * Y[j, b]
+        j += 1
 
 
 def solve_small_columns(S, r, R):
@@ -123,6 +134,10 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
     the mesh count. ``blas``: the dense products by ``np.dot`` (module docstring). Returns the
     chunk row of the first step whose new state is not finite in some realisation (``failed[b]``
     marks which; the states hold the step before), else -1.
+
+    Each realisation's operations are those of the single-system kernel in its order; only
+    independent loops are merged (several meshes' terms in one pass, the new state computed into
+    the work arrays, which then swap roles with the states instead of being copied).
     """
     n = X.shape[0]
     nb = X.shape[1]
@@ -131,38 +146,51 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
     sw = np.empty(m_cap, np.int64)
     swd = np.empty(m_cap)
     smat = np.empty((m_cap, m_cap))
+    upd = np.empty(m_cap, np.int64)
+    coef = np.empty(2 * m_cap)
+    gsel = np.empty(2 * m_cap, np.int64)
     next_out = (step0 + k_first + out_every - 1) // out_every * out_every
     cur = -1  # the output block whose statistics ST holds
-    c_mat = c_dense.T
+    X0, V0, A0 = X, V, A
+    swapped = False
+    result = -1
     for k in range(k_first, k_stop):
         s = slots[k]
-        # the start accelerations consistent with this step's mesh stiffness
+        # the start accelerations consistent with this step's mesh stiffness (all dots, then all updates)
+        nu = 0
         for j in range(nm):
             dk = kstep[k, j] - kprev[j]
             if dk != 0.0:
-                acc = T[0]
-                pj = preload[j] - eprev[j]
-                for b in range(nb):
-                    acc[b] = pj
-                for i in range(n):
-                    gi = gvec[j, i]
-                    for b in range(nb):
-                        acc[b] += gi * X[i, b]
-                for b in range(nb):
-                    acc[b] *= dk
-                for i in range(n):
-                    mg = minv_g[j, i]
-                    for b in range(nb):
-                        A[i, b] -= acc[b] * mg
+                upd[nu] = j
+                swd[nu] = dk
+                nu += 1
                 kprev[j] = kstep[k, j]
+        if nu > 0:
+            for p in range(nu):
+                pj = preload[upd[p]] - eprev[upd[p]]
+                for b in range(nb):
+                    T[p, b] = pj
+            for i in range(n):
+                for p in range(nu):
+                    gi = gvec[upd[p], i]
+                    for b in range(nb):
+                        T[p, b] += gi * X[i, b]
+            for p in range(nu):
+                d = swd[p]
+                for b in range(nb):
+                    T[p, b] *= d
+            for i in range(n):
+                for p in range(nu):
+                    mg = minv_g[upd[p], i]
+                    for b in range(nb):
+                        A[i, b] -= T[p, b] * mg
         # F_hat = F + f_state + M w + C u (+ TE force)
+        fs = fstate[s]
         for b in range(nb):  # the force rows, transposed into FH
             fb = F[b, k]
             for i in range(n):
-                FH[i, b] = fb[i]
-        fs = fstate[s]
+                FH[i, b] = fb[i] + fs[i]
         for i in range(n):
-            fsi = fs[i]
             md = m_diag[i]
             cd = c_diag[i]
             for b in range(nb):
@@ -173,7 +201,7 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
                 ui = c1 * xi + c4 * vi + c5 * ai
                 W[i, b] = wi
                 U[i, b] = ui
-                FH[i, b] = (FH[i, b] + fsi) + (md * wi + cd * ui)
+                FH[i, b] = FH[i, b] + (md * wi + cd * ui)
         if m_off:
             acc = T[0]
             for i in range(n):
@@ -187,12 +215,12 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
                 for b in range(nb):
                     FH[i, b] += acc[b]
         if use_c_dense and blas:
-            np.dot(c_mat, U, XN)
+            np.dot(c_dense.T, U, XN)
             for i in range(n):
                 for b in range(nb):
                     FH[i, b] += XN[i, b]
         elif use_c_dense:
-            exact_product(c_dense, U, FH)
+            exact_product(c_dense, U, FH, False)
         else:  # SELL-4 (kernels.newmark_chunk)
             for sl in range(c_rows.shape[0]):
                 for q in range(4):
@@ -208,60 +236,65 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
                     row = c_rows[sl, q]
                     for b in range(nb):
                         FH[row, b] += T[q, b]
+        # the TE forces, then the parametric forces of the meshes switching inside the step
+        nt = 0
         if use_te:
             for j in range(nm):
-                cj = kstep[k, j] * te_e[k, j]
-                for i in range(n):
-                    gi = gvec[j, i]
-                    for b in range(nb):
-                        FH[i, b] += cj * gi
+                coef[nt] = kstep[k, j] * te_e[k, j]
+                gsel[nt] = j
+                nt += 1
         r = 0
-        if nsw[k] > 0:  # meshes switching inside the step: parametric force of the average
+        if nsw[k] > 0:
             for j in range(nm):
                 dk = kstep[k, j] - kstate[s, j]
                 if dk != 0.0:
                     sw[r] = j
                     swd[r] = dk
                     r += 1
-                    cj = dk * preload[j]
-                    for i in range(n):
-                        gi = gvec[j, i]
-                        for b in range(nb):
-                            FH[i, b] -= cj * gi
+                    coef[nt] = -(dk * preload[j])  # fh -= c g is fh + (-c) g
+                    gsel[nt] = j
+                    nt += 1
+        if nt > 0:
+            for i in range(n):
+                for p in range(nt):
+                    cg = coef[p] * gvec[gsel[p], i]
+                    for b in range(nb):
+                        FH[i, b] += cg
         # x_{n+1} = K_hat^-1 F_hat
         if blas:
             np.dot(kinv_t[s].T, FH, XN)
         else:
-            for i in range(n):
-                for b in range(nb):
-                    XN[i, b] = 0.0
-            exact_product(kinv_t[s], FH, XN)
+            exact_product(kinv_t[s], FH, XN, True)
         if r > 0:  # Woodbury, one small factorization for all the columns
             for p1 in range(r):
-                ja = sw[p1]
-                acc = T[p1]
                 for b in range(nb):
-                    acc[b] = 0.0
-                for i in range(n):
-                    gi = gvec[ja, i]
+                    T[p1, b] = 0.0
+            for i in range(n):
+                for p1 in range(r):
+                    gi = gvec[sw[p1], i]
                     for b in range(nb):
-                        acc[b] += gi * XN[i, b]
+                        T[p1, b] += gi * XN[i, b]
+            for p1 in range(r):
                 d = swd[p1]
                 for b in range(nb):
-                    acc[b] = d * acc[b]
+                    T[p1, b] = d * T[p1, b]
                 for p2 in range(r):
-                    smat[p1, p2] = d * gug[s, ja, sw[p2]]
+                    smat[p1, p2] = d * gug[s, sw[p1], sw[p2]]
                 smat[p1, p1] += 1.0
             solve_small_columns(smat, r, T)
-            for p1 in range(r):
-                ja = sw[p1]
-                for i in range(n):
-                    ui = ug[s, ja, i]
-                    for b in range(nb):
-                        XN[i, b] -= T[p1, b] * ui
+        rr = (step0 + k) // out_every  # the full-rate statistics of the step's output block
+        if rr != cur:
+            if cur >= 0:
+                store_block_stats(ST, stats, cur)
+            load_block_stats(ST, stats, rr)
+            cur = rr
         for b in range(nb):
             ok[b] = True
         for i in range(n):  # W, U are free now: they take the new a, v
+            for p1 in range(r):
+                ui = ug[s, sw[p1], i]
+                for b in range(nb):
+                    XN[i, b] -= T[p1, b] * ui
             for b in range(nb):
                 xi = XN[i, b]
                 an = c0 * (xi - X[i, b]) - c2 * V[i, b] - c3 * A[i, b]
@@ -269,31 +302,22 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
                 ok[b] = ok[b] & (abs(xi) < np.inf) & (abs(vi) < np.inf) & (abs(an) < np.inf)
                 W[i, b] = an
                 U[i, b] = vi
+                ST[i, 0, b] += xi
+                ST[i, 1, b] += xi * xi
+                ST[i, 2, b] = min(ST[i, 2, b], xi)
+                ST[i, 3, b] = max(ST[i, 3, b], xi)
         bad = False
         for b in range(nb):
             if not ok[b]:
                 failed[b] = k
                 bad = True
-        rr = (step0 + k) // out_every  # the full-rate statistics of the step's output block
         if bad:
-            if cur >= 0:
-                store_block_stats(ST, stats, cur)
-            return k
-        if rr != cur:
-            if cur >= 0:
-                store_block_stats(ST, stats, cur)
-            load_block_stats(ST, stats, rr)
-            cur = rr
-        for i in range(n):
-            for b in range(nb):
-                xi = XN[i, b]
-                X[i, b] = xi
-                V[i, b] = U[i, b]
-                A[i, b] = W[i, b]
-                ST[i, 0, b] += xi
-                ST[i, 1, b] += xi * xi
-                ST[i, 2, b] = min(ST[i, 2, b], xi)
-                ST[i, 3, b] = max(ST[i, 3, b], xi)
+            result = k
+            break
+        X, XN = XN, X  # the new state becomes the state
+        V, U = U, V
+        A, W = W, A
+        swapped = not swapped
         if use_te:
             for j in range(nm):
                 eprev[j] = te_e[k, j]
@@ -318,7 +342,13 @@ def _seeds_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, te_e, us
                         out_a[b, ro, i] = A[i, b]
     if cur >= 0:
         store_block_stats(ST, stats, cur)
-    return -1
+    if swapped:  # the states are in the work arrays: back into the caller's
+        for i in range(n):
+            for b in range(nb):
+                X0[i, b] = X[i, b]
+                V0[i, b] = V[i, b]
+                A0[i, b] = A[i, b]
+    return result
 
 
 _OPTS = {"cache": True, "nogil": True, "boundscheck": False}
