@@ -1,17 +1,19 @@
-"""Many seeds of one machine in one product: model-steps/s of ``integrate_seeds`` against B separate
-``integrate`` runs of the same realisations, in this one process, on one core (BLAS limited to one
-thread).
+"""Many seeds of one machine in one product: model-steps/s of ``integrate_seeds`` for B = 1, 8, 64
+realisations against the single-system kernel ``integrate`` in this one process, on one core.
 
 System: the default machine (``tbmdyn.api.build(load_machine())``, 64 DOFs, the time-domain
-matrices with the motors' speed loops, dense damping), all 8 gear meshes time-varying, dt = 1e-4 s,
-output every 10th step, the full-rate statistics and the switching correction on (as
+matrices with the motors' speed loops, dense modal damping), all 8 gear meshes time-varying,
+dt = 1e-4 s, output every 10th step, the full-rate statistics and the switching correction on (as
 ``bench_batch``). Each realisation has its own force (a seeded random spatial pattern on a common
-waveform plus seeded noise). For B = 1, 8, 64: ``integrate_seeds`` with the exact product
-(bitwise the separate runs: checked) and with the BLAS-3 product (its largest difference from
-the separate runs, relative to the record's largest value, in the note), against the B separate
-runs measured in the same process: the ratio is the figure, the bound it is measured against is
-the separate kernel. End to end: ``tbmdyn.simulate(machine, seeds=8)`` of 1 s of machine time
-against 8 ``tbmdyn.simulate`` calls (the loads are generated seed by seed either way). Run alone:
+waveform plus seeded noise). The bound is the single kernel: 64 separate ``integrate`` runs of
+the same realisations (steps/s); each ``integrate_seeds`` row gives its model-steps/s (B x steps /
+wall time), its ratio to that bound and its share of the issue's 2e6 model-steps/s. The exact
+product is checked bitwise against the separate runs (displacements and statistics); the BLAS
+product's largest difference from them, relative to the record's largest value, is in its note.
+One core: the kernels are serial numba code (no ``parallel``), the BLAS is held to one thread
+(``threadpool_limits(1)``, and ``integrate_seeds`` itself holds it to one for the BLAS product).
+End to end: ``tbmdyn.simulate(machine, seeds=8)`` of 1 s of machine time against 8
+``tbmdyn.simulate`` calls (the loads are generated seed by seed either way). Run alone:
 ``python -m benchmarks.bench_seeds``.
 """
 
@@ -37,18 +39,18 @@ def _system():
     return _system(_machines(1)[0])
 
 
-def _best(fn, repeats: int = REPEATS):
-    return best_of(fn, repeats)
-
-
 def _worst_relative(res, refs) -> float:
     return max(float(np.abs(r.displacement - q.displacement).max() / np.abs(q.displacement).max())
                for r, q in zip(res, refs, strict=True))
 
 
-def run() -> list[dict]:
-    from threadpoolctl import threadpool_limits
+def _bitwise(res, refs) -> bool:
+    return all(np.array_equal(r.displacement, q.displacement) and np.array_equal(r.velocity, q.velocity)
+               and np.array_equal(r.block_stats.sumsq, q.block_stats.sumsq)
+               and np.array_equal(r.block_stats.max, q.block_stats.max) for r, q in zip(res, refs, strict=True))
 
+
+def _kernel_rows() -> list[dict]:
     from tbmdyn.analysis import newmark as nm
 
     s = _system()
@@ -66,42 +68,46 @@ def run() -> list[dict]:
         return nm.integrate_seeds(s.M, s.C, s.K_base, forces[:count], DT, STEPS, count=count, mesh=s.mesh,
                                   output_every=OUTPUT_EVERY, product=product)
 
-    rows = []
-    with threadpool_limits(1):
-        separate(1)
-        seeds(2, "exact")
-        seeds(2, "blas")  # kernels loaded (or compiled) before timing
-        for count in COUNTS:
-            t_sep, refs = _best(lambda c=count: separate(c))
-            steps = count * STEPS
-            rows.append({"metric": f"{count} x integrate", "value": steps / t_sep, "unit": "model-steps/s",
-                         "note": "separate runs: the bound of the ratios below"})
-            for product in ("exact", "blas"):
-                t, res = _best(lambda c=count, p=product: seeds(c, p))
-                if product == "exact":
-                    same = all(np.array_equal(r.displacement, q.displacement) for r, q in zip(res, refs, strict=True))
-                    check = f"bitwise equal: {same}"
-                else:
-                    check = f"largest difference {_worst_relative(res, refs):.1e} of the record's maximum"
-                note = f"{t_sep / t:.2f}x the separate runs; {check}"
-                if count == max(COUNTS):
-                    note += f"; target {TARGET_STEPS_PER_S:.0e} (quiet machine)"
-                rows.append({"metric": f"integrate_seeds B={count} {product}", "value": steps / t,
-                             "unit": "model-steps/s", "note": note})
-        import tbmdyn
-
-        machine = tbmdyn.load_machine()
-        tbmdyn.simulate(machine, duration=0.01, seeds=2)
-        t_sep, refs = _best(lambda: [tbmdyn.simulate(machine, duration=SIM_DURATION, seed=s)
-                                     for s in range(SIM_SEEDS)], 1)
-        t_ens, ens = _best(lambda: tbmdyn.simulate(machine, duration=SIM_DURATION, seed=0, seeds=SIM_SEEDS), 1)
-        steps = SIM_SEEDS * round(SIM_DURATION / machine.solver.dt)
-        same = all(np.array_equal(r.displacement, q.displacement) for r, q in zip(ens, refs, strict=True))
-        rows.append({"metric": f"{SIM_SEEDS} x simulate", "value": steps / t_sep, "unit": "model-steps/s",
-                     "note": f"{SIM_DURATION:g} s of machine time each"})
-        rows.append({"metric": f"simulate seeds={SIM_SEEDS}", "value": steps / t_ens, "unit": "model-steps/s",
-                     "note": f"{t_sep / t_ens:.2f}x the separate calls; bitwise equal: {same}"})
+    separate(1)
+    seeds(2, "exact")
+    seeds(2, "blas")  # kernels loaded (or compiled) before timing
+    t_sep, refs = best_of(lambda: separate(max(COUNTS)), REPEATS)
+    single = max(COUNTS) * STEPS / t_sep
+    rows = [{"metric": "integrate (single kernel)", "value": single, "unit": "steps/s",
+             "note": f"{max(COUNTS)} separate runs of {STEPS} steps: the bound of the ratios below"}]
+    for count in COUNTS:
+        for product in ("exact", "blas"):
+            t, res = best_of(lambda c=count, p=product: seeds(c, p), REPEATS)
+            rate = count * STEPS / t
+            check = (f"bitwise equal: {_bitwise(res, refs[:count])}" if product == "exact" else
+                     f"largest difference {_worst_relative(res, refs[:count]):.1e} of the record's maximum")
+            rows.append({"metric": f"integrate_seeds B={count} {product}", "value": rate, "unit": "model-steps/s",
+                         "note": f"{rate / single:.2f}x the single kernel, {rate / TARGET_STEPS_PER_S:.2f} of the "
+                                 f"target {TARGET_STEPS_PER_S:.0e}; {check}"})
     return rows
+
+
+def _simulate_rows() -> list[dict]:
+    import tbmdyn
+
+    machine = tbmdyn.load_machine()
+    tbmdyn.simulate(machine, duration=0.01, seeds=2)
+    t_sep, refs = best_of(lambda: [tbmdyn.simulate(machine, duration=SIM_DURATION, seed=s)
+                                   for s in range(SIM_SEEDS)], 1)
+    t_ens, ens = best_of(lambda: tbmdyn.simulate(machine, duration=SIM_DURATION, seed=0, seeds=SIM_SEEDS), 1)
+    steps = SIM_SEEDS * round(SIM_DURATION / machine.solver.dt)
+    same = all(np.array_equal(r.displacement, q.displacement) for r, q in zip(ens, refs, strict=True))
+    return [{"metric": f"{SIM_SEEDS} x simulate", "value": steps / t_sep, "unit": "model-steps/s",
+             "note": f"{SIM_DURATION:g} s of machine time each"},
+            {"metric": f"simulate seeds={SIM_SEEDS}", "value": steps / t_ens, "unit": "model-steps/s",
+             "note": f"{t_sep / t_ens:.2f}x the separate calls; bitwise equal: {same}"}]
+
+
+def run() -> list[dict]:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _kernel_rows() + _simulate_rows()
 
 
 if __name__ == "__main__":

@@ -24,49 +24,56 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+ROW_TILE = 32
+"""Rows of the product's output kept in L1 while all of ``Y`` streams past them (32 rows of 64
+columns: 16 KiB; 8, 16 and 64 measured no faster)."""
+
 
 def exact_product(At, Y, out, fresh):
     """``out += At.T @ Y`` over the columns of ``Y`` ``(n, B)``: :func:`axpy_matvec`'s sums per column.
 
     ``out[i, b]`` receives, for every column ``b``, the partial sums of ``axpy_matvec(At, Y[:, b],
     out[:, b])`` in the same order: per block of eight rows of ``At`` a fixed tree of eight
-    products, the blocks added to ``out`` in ascending order. The block loop is outermost (the
-    block's eight rows of ``Y`` stay in L1 while ``out`` streams past them) and the loop over the
-    columns innermost, so one matrix entry serves every column and a SIMD register's lanes hold
-    different columns. ``fresh``: ``out`` is taken as zeros (the first block is added to 0.0
-    instead of read from ``out``: the same sums).
+    products, the blocks added to ``out`` in ascending order. The output rows go in tiles of
+    :data:`ROW_TILE` (held in L1 through all the blocks), each block's eight rows of ``Y`` serve
+    every row of the tile, and the loop over the columns is innermost, so one matrix entry serves
+    every column and a SIMD register's lanes hold different columns. ``fresh``: ``out`` is taken as
+    zeros (the first block is added to 0.0 instead of read from ``out``: the same sums).
     """
     n = Y.shape[0]
     m = out.shape[0]
     nb = Y.shape[1]
-    j = 0
-    while j + 8 <= n:
-        first = fresh and j == 0
-        for i in range(m):
-            k0 = At[j, i]
-            k1 = At[j + 1, i]
-            k2 = At[j + 2, i]
-            k3 = At[j + 3, i]
-            k4 = At[j + 4, i]
-            k5 = At[j + 5, i]
-            k6 = At[j + 6, i]
-            k7 = At[j + 7, i]
-            if first:
+    for i0 in range(0, m, ROW_TILE):
+        i1 = min(m, i0 + ROW_TILE)
+        j = 0
+        while j + 8 <= n:
+            first = fresh and j == 0
+            for i in range(i0, i1):
+                k0 = At[j, i]
+                k1 = At[j + 1, i]
+                k2 = At[j + 2, i]
+                k3 = At[j + 3, i]
+                k4 = At[j + 4, i]
+                k5 = At[j + 5, i]
+                k6 = At[j + 6, i]
+                k7 = At[j + 7, i]
+                if first:
+                    for b in range(nb):
+                        out[i, b] = 0.0 + (
+                            ((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
+                            + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
+                else:
+                    for b in range(nb):
+                        out[i, b] += (((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
+                                      + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
+            j += 8
+        while j < n:
+            first = fresh and j == 0
+            for i in range(i0, i1):
+                kj = At[j, i]
                 for b in range(nb):
-                    out[i, b] = 0.0 + (((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
-                                       + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
-            else:
-                for b in range(nb):
-                    out[i, b] += (((k0 * Y[j, b] + k1 * Y[j + 1, b]) + (k2 * Y[j + 2, b] + k3 * Y[j + 3, b]))
-                                  + ((k4 * Y[j + 4, b] + k5 * Y[j + 5, b]) + (k6 * Y[j + 6, b] + k7 * Y[j + 7, b])))
-        j += 8
-    while j < n:
-        first = fresh and j == 0
-        for i in range(m):
-            kj = At[j, i]
-            for b in range(nb):
-                out[i, b] = (0.0 if first else out[i, b]) + kj * Y[j, b]
-        j += 1
+                    out[i, b] = (0.0 if first else out[i, b]) + kj * Y[j, b]
+            j += 1
 
 
 def solve_small_columns(S, r, R):

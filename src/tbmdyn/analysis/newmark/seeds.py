@@ -59,8 +59,8 @@ class SeedBlock:
     def of(cls, X: np.ndarray, V: np.ndarray, A: np.ndarray, lo: int, hi: int, n_mesh: int) -> SeedBlock:
         """The block of rows ``lo:hi`` of the ``(count, n)`` states, transposed."""
         n, nb = X.shape[1], hi - lo
-        work = tuple(np.empty((n, nb)) for _ in range(4)) + (np.empty((max(4, n_mesh), nb)),
-                                                             np.empty((n, 4, nb)), np.empty(nb, np.bool_))
+        columns = tuple(np.empty((n, nb)) for _ in range(4))  # W, U, FH, XN
+        work = (*columns, np.empty((max(4, n_mesh), nb)), np.empty((n, 4, nb)), np.empty(nb, np.bool_))
         return cls(lo, hi, *(np.ascontiguousarray(S[lo:hi].T) for S in (X, V, A)), work)
 
     def back(self, X: np.ndarray, V: np.ndarray, A: np.ndarray) -> None:
