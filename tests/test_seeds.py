@@ -1,6 +1,8 @@
 """Many load realisations of one system in one kernel (integrate_seeds, simulate --seeds): each
-realisation equals its own separate run, bitwise with the exact product and within 1e-12 relative
-with the BLAS-3 product; the dataset's realization dimension; the summary's confidence interval."""
+realisation equals its own separate run, bitwise with the exact product and within 1e-11 of the
+record's largest value with the BLAS-3 product; the column kernels repeat the single-system
+kernel's operations bitwise; the dataset's realization dimension; the summary's confidence
+interval."""
 
 from __future__ import annotations
 
@@ -81,7 +83,8 @@ CASES = [  # (B, system, settings): decimated and filtered outputs, links, TE, n
     (3, {"dense_c": False, "te": 2e-5}, {"output_every": 4, "output_filter": "fir", "chunk_steps": 150}),
     (8, {"dense_c": True, "meshes": 3}, {"output_every": 5, "chunk_steps": 128}),
     (3, {"dense_c": True, "meshes": 0}, {"output_every": 1, "chunk_steps": 200}),
-    (20, {"dense_c": True}, {"output_every": 2, "chunk_steps": 250}),  # more than one block of realisations
+    (20, {"dense_c": True}, {"output_every": 2, "chunk_steps": 250}),
+    (70, {"dense_c": False}, {"output_every": 3, "chunk_steps": 300}),  # more than one block (SEED_BLOCK = 64)
 ]
 
 
@@ -102,6 +105,38 @@ def test_seeds_equal_separate_runs(count, spec, settings, product):
         assert not np.allclose(res[0].displacement, res[1].displacement)
     if mesh is not None:
         assert refs[0].factorizations > 2  # the cache grew inside the run (shared by the realisations)
+
+
+def test_column_kernels_repeat_the_single_system_operations():
+    """exact_product and solve_small_columns give, column by column, the bits of axpy_matvec and
+    solve_small (the single-system kernel's operations), for n below, at and above the block of
+    eight, any column count, and a Woodbury matrix that needs row exchanges."""
+    from tbmdyn.analysis.newmark.kernels import axpy_matvec, solve_small
+    from tbmdyn.analysis.newmark.seed_kernels import exact_product, solve_small_columns
+
+    rng = np.random.default_rng(11)
+    for n, m, cols in [(3, 3, 1), (8, 8, 5), (9, 9, 7), (20, 37, 66)]:
+        At = rng.normal(size=(n, m)) * 10.0 ** rng.integers(-3, 4, size=(n, m))  # mixed magnitudes
+        Y = rng.normal(size=(n, cols))
+        for fresh in (True, False):
+            out = rng.normal(size=(m, cols))
+            ref = np.zeros((m, cols)) if fresh else out.copy()
+            for b in range(cols):
+                col = ref[:, b].copy()
+                axpy_matvec(At, Y[:, b].copy(), col)
+                ref[:, b] = col
+            exact_product(At, Y, out, fresh)
+            np.testing.assert_array_equal(out, ref)
+    S = rng.normal(size=(5, 5))
+    S[0, 0] = 1e-9  # forces a pivot exchange in the first column
+    R = rng.normal(size=(5, 6))
+    ref = np.empty_like(R)
+    for b in range(R.shape[1]):
+        rhs = R[:, b].copy()
+        solve_small(S.copy(), 5, rhs)
+        ref[:, b] = rhs
+    solve_small_columns(S.copy(), 5, R)
+    np.testing.assert_array_equal(R, ref)
 
 
 def test_seeds_callable_force_and_errors():
