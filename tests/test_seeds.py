@@ -83,8 +83,9 @@ CASES = [  # (B, system, settings): decimated and filtered outputs, links, TE, n
     (3, {"dense_c": False, "te": 2e-5}, {"output_every": 4, "output_filter": "fir", "chunk_steps": 150}),
     (8, {"dense_c": True, "meshes": 3}, {"output_every": 5, "chunk_steps": 128}),
     (3, {"dense_c": True, "meshes": 0}, {"output_every": 1, "chunk_steps": 200}),
-    (20, {"dense_c": True}, {"output_every": 2, "chunk_steps": 250}),
-    (70, {"dense_c": False}, {"output_every": 3, "chunk_steps": 300}),  # more than one block (SEED_BLOCK = 64)
+    (20, {"dense_c": True}, {"output_every": 2, "chunk_steps": 250}),  # the row kernel (< COLUMNS_FROM)
+    (40, {"dense_c": True, "te": 2e-5}, {"output_every": 3, "output_filter": "fir", "chunk_steps": 170}),
+    (70, {"dense_c": False}, {"output_every": 3, "chunk_steps": 300}),  # two blocks of 35 (SEED_BLOCK = 64)
 ]
 
 
@@ -112,7 +113,7 @@ def test_column_kernels_repeat_the_single_system_operations():
     solve_small (the single-system kernel's operations), for n below, at and above the block of
     eight, any column count, and a Woodbury matrix that needs row exchanges."""
     from tbmdyn.analysis.newmark.kernels import axpy_matvec, solve_small
-    from tbmdyn.analysis.newmark.seed_kernels import exact_product, solve_small_columns
+    from tbmdyn.analysis.newmark.seed_column_kernels import exact_product, solve_small_columns
 
     rng = np.random.default_rng(11)
     for n, m, cols in [(3, 3, 1), (8, 8, 5), (9, 9, 7), (20, 37, 66)]:

@@ -1,15 +1,18 @@
 """Many load realisations of one system in one kernel: :func:`integrate_seeds`.
 
 The realisations share the system, its contact-state schedule and every cached inverse; each
-step of the kernel (:mod:`tbmdyn.analysis.newmark.seed_kernels`) is one matrix-matrix product
-over the B realisations instead of B matrix-vector products. The decimation, the full-rate
-statistics and the link forces are those of :func:`~tbmdyn.analysis.newmark.integrate`, per
-realisation.
+step of the kernel is one matrix-matrix product over the B realisations instead of B
+matrix-vector products: :mod:`tbmdyn.analysis.newmark.seed_column_kernels` (realisations side by
+side in SIMD lanes) for the exact product of a block of at least :data:`COLUMNS_FROM`
+realisations, :mod:`tbmdyn.analysis.newmark.seed_kernels` (one realisation per row) otherwise.
+The decimation, the full-rate statistics and the link forces are those of
+:func:`~tbmdyn.analysis.newmark.integrate`, per realisation.
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -33,40 +36,52 @@ from tbmdyn.analysis.newmark.problem import (
     NonFiniteResponse,
     as_float_array,
 )
+from tbmdyn.analysis.newmark.seed_column_kernels import seed_columns_chunk
 from tbmdyn.analysis.newmark.seed_kernels import seeds_chunk
 from tbmdyn.runtime import one_blas_thread
 
 PRODUCTS = ("exact", "blas")
 SEED_BLOCK = 64
-"""The realisations advance through each chunk in blocks of this many: one block's ``(n, B)`` states
-and work arrays stay in the core's L2 cache (64 of 64 DOFs: 32 KiB each), and 64 columns fill the
-SIMD loops of the products (fewer columns cost more per realisation: the matrix entries are loaded
-once for the block)."""
+"""The realisations advance through each chunk in near-equal blocks of at most this many: one
+block's ``(n, B)`` states and work arrays stay in the core's L2 cache (64 of 64 DOFs: 32 KiB
+each), and the matrix entries loaded for a block serve all its realisations."""
+COLUMNS_FROM = 32
+"""The exact product of a block of at least this many realisations runs the column kernel
+(measured 1.1x the row kernel at 64, 0.55x at 8: with few columns its loops are too short to pay
+for their set-up); the BLAS product always runs the row kernel (its BLAS-3 products are faster on
+``(B, n)`` rows)."""
 
 
 @dataclass
 class SeedBlock:
-    """Realisations ``lo .. hi - 1`` laid out for :func:`seeds_chunk`: states and work ``(n, B)``."""
+    """Realisations ``lo .. hi - 1`` laid out for their kernel: ``(n, B)`` states and work arrays for
+    :func:`seed_columns_chunk` (``columns``), else views of the ``(count, n)`` states and ``(B, n)``
+    work rows for :func:`seeds_chunk`."""
 
     lo: int
     hi: int
+    columns: bool
     x: np.ndarray
     v: np.ndarray
     a: np.ndarray
     work: tuple[np.ndarray, ...]
 
     @classmethod
-    def of(cls, X: np.ndarray, V: np.ndarray, A: np.ndarray, lo: int, hi: int, n_mesh: int) -> SeedBlock:
-        """The block of rows ``lo:hi`` of the ``(count, n)`` states, transposed."""
+    def of(cls, X: np.ndarray, V: np.ndarray, A: np.ndarray, lo: int, hi: int, n_mesh: int,
+           blas: bool) -> SeedBlock:
+        """The block of rows ``lo:hi`` of the ``(count, n)`` states (transposed for the column kernel)."""
         n, nb = X.shape[1], hi - lo
+        if blas or nb < COLUMNS_FROM:
+            return cls(lo, hi, False, X[lo:hi], V[lo:hi], A[lo:hi], tuple(np.empty((nb, n)) for _ in range(4)))
         columns = tuple(np.empty((n, nb)) for _ in range(4))  # W, U, FH, XN
         work = (*columns, np.empty((max(4, n_mesh), nb)), np.empty((n, 4, nb)), np.empty(nb, np.bool_))
-        return cls(lo, hi, *(np.ascontiguousarray(S[lo:hi].T) for S in (X, V, A)), work)
+        return cls(lo, hi, True, *(np.ascontiguousarray(S[lo:hi].T) for S in (X, V, A)), work)
 
     def back(self, X: np.ndarray, V: np.ndarray, A: np.ndarray) -> None:
-        """The block's states into rows ``lo:hi`` of the ``(count, n)`` states."""
-        for S, own in zip((X, V, A), (self.x, self.v, self.a), strict=True):
-            S[self.lo : self.hi] = own.T
+        """The block's states into rows ``lo:hi`` of the ``(count, n)`` states (the row kernel's are views)."""
+        if self.columns:
+            for S, own in zip((X, V, A), (self.x, self.v, self.a), strict=True):
+                S[self.lo : self.hi] = own.T
 
 
 def blas_requested(product: str) -> bool:
@@ -248,7 +263,9 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     minv_g = np.ascontiguousarray(m.minv_g) if m.n_mesh else np.zeros((1, n))
     preload = np.ascontiguousarray(m.preload) if m.n_mesh else np.zeros(1)
     failed = np.full(count, -1, np.int64)
-    blocks = [SeedBlock.of(X, V, A, b0, min(count, b0 + SEED_BLOCK), m.n_mesh) for b0 in range(0, count, SEED_BLOCK)]
+    bounds = np.linspace(0, count, -(-count // SEED_BLOCK) + 1).round().astype(int)  # near-equal blocks
+    blocks = [SeedBlock.of(X, V, A, int(b0), int(b1), m.n_mesh, blas)
+              for b0, b1 in itertools.pairwise(bounds)]
     with one_blas_thread() if blas else contextlib.nullcontext():  # one core: the BLAS too
         while True:
             k_first = 1 if i_start == 0 else 0
@@ -262,13 +279,14 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                 for blk in blocks:  # a block's states stay in cache through the chunk
                     kprev[:], eprev[:] = kp0, ep0  # every block starts from the chunk's mesh state
                     bb = slice(blk.lo, blk.hi)
-                    bad = seeds_chunk(blk.x, blk.v, blk.a, F[bb], k_lo, k_hi, i_start, slots, kstep, nsw, te,
-                                      m.use_te, m.n_mesh, cache.kinv_t, cache.fstate, cache.kstate, cache.ug,
-                                      cache.gug, gvec, minv_g, preload, m.m_diag, not m.m_is_diag, m.m_ptr, m.m_idx,
-                                      m.m_val, m.c_diag, c_dense, use_c_dense, m.c_rows, m.c_ptr, m.c_idx, m.c_val,
-                                      *co, dt, gamma, output_every, out_x[bb], out_v[bb], out_a[bb],
-                                      store_acceleration, *blk.work, blas, failed[bb], kprev, eprev,
-                                      write_full, k_lo, *(f[bb] for f in full), stats[bb])
+                    kernel = seed_columns_chunk if blk.columns else seeds_chunk  # the same arguments but the work
+                    bad = kernel(blk.x, blk.v, blk.a, F[bb], k_lo, k_hi, i_start, slots, kstep, nsw, te,
+                                 m.use_te, m.n_mesh, cache.kinv_t, cache.fstate, cache.kstate, cache.ug,
+                                 cache.gug, gvec, minv_g, preload, m.m_diag, not m.m_is_diag, m.m_ptr, m.m_idx,
+                                 m.m_val, m.c_diag, c_dense, use_c_dense, m.c_rows, m.c_ptr, m.c_idx, m.c_val,
+                                 *co, dt, gamma, output_every, out_x[bb], out_v[bb], out_a[bb],
+                                 store_acceleration, *blk.work, blas, failed[bb], kprev, eprev,
+                                 write_full, k_lo, *(f[bb] for f in full), stats[bb])
                     if bad >= 0:
                         first_bad.append((bad, blk.lo + int(np.flatnonzero(failed[bb] >= 0)[0])))
                 if first_bad:  # the earliest failing step (lowest realisation on a tie)
