@@ -7,7 +7,10 @@ dt = 1e-4 s, output every 10th step, the full-rate statistics and the switching 
 ``bench_batch``). Each realisation has its own force (a seeded random spatial pattern on a common
 waveform plus seeded noise). The bound is the single kernel: 64 separate ``integrate`` runs of
 the same realisations (steps/s); each ``integrate_seeds`` row gives its model-steps/s (B x steps /
-wall time), its ratio to that bound and its share of the issue's 2e6 model-steps/s. The exact
+CPU seconds of this process: the machine is shared, and every kernel here is single-threaded, so
+CPU time is what one core gives it), its ratio to that bound and its share of the issue's 2e6
+model-steps/s. The repeats are interleaved (the bound and every variant once per round, the best
+of each kept), so a change of the machine's load hits them alike. The exact
 product is checked bitwise against the separate runs (displacements and statistics); the BLAS
 product's largest difference from them, relative to the record's largest value, is in its note.
 One core: the kernels are serial numba code (no ``parallel``), the BLAS is held to one thread
@@ -19,6 +22,11 @@ End to end: ``tbmdyn.simulate(machine, seeds=8)`` of 1 s of machine time against
 
 from __future__ import annotations
 
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from benchmarks.common import best_of
@@ -26,7 +34,7 @@ from benchmarks.common import best_of
 DT = 1e-4
 OUTPUT_EVERY = 10
 STEPS = 4000
-REPEATS = 3
+REPEATS = 4
 COUNTS = (1, 8, 64)
 SIM_SEEDS = 8
 SIM_DURATION = 1.0
@@ -37,6 +45,13 @@ def _system():
     from benchmarks.bench_batch import _machines, _system
 
     return _system(_machines(1)[0])
+
+
+def _cpu_seconds(fn: Callable[[], Any]) -> tuple[float, Any]:
+    """CPU seconds (user + system, this process) of one call of ``fn`` and its result."""
+    t = time.process_time()
+    out = fn()
+    return time.process_time() - t, out
 
 
 def _worst_relative(res, refs) -> float:
@@ -70,20 +85,28 @@ def _kernel_rows() -> list[dict]:
 
     separate(1)
     seeds(2, "exact")
+    seeds(COUNTS[-1], "exact")  # the column kernel (from 48 realisations)
     seeds(2, "blas")  # kernels loaded (or compiled) before timing
-    t_sep, refs = best_of(lambda: separate(max(COUNTS)), REPEATS)
-    single = max(COUNTS) * STEPS / t_sep
+    variants = [(count, product) for count in COUNTS for product in ("exact", "blas")]
+    best = dict.fromkeys([None, *variants], math.inf)
+    results: dict = {}
+    for _ in range(REPEATS):  # interleaved rounds: the bound and every variant once per round
+        t, refs = _cpu_seconds(lambda: separate(max(COUNTS)))
+        best[None] = min(best[None], t)
+        for count, product in variants:
+            t, results[count, product] = _cpu_seconds(lambda c=count, p=product: seeds(c, p))
+            best[count, product] = min(best[count, product], t)
+    single = max(COUNTS) * STEPS / best[None]
     rows = [{"metric": "integrate (single kernel)", "value": single, "unit": "steps/s",
-             "note": f"{max(COUNTS)} separate runs of {STEPS} steps: the bound of the ratios below"}]
-    for count in COUNTS:
-        for product in ("exact", "blas"):
-            t, res = best_of(lambda c=count, p=product: seeds(c, p), REPEATS)
-            rate = count * STEPS / t
-            check = (f"bitwise equal: {_bitwise(res, refs[:count])}" if product == "exact" else
-                     f"largest difference {_worst_relative(res, refs[:count]):.1e} of the record's maximum")
-            rows.append({"metric": f"integrate_seeds B={count} {product}", "value": rate, "unit": "model-steps/s",
-                         "note": f"{rate / single:.2f}x the single kernel, {rate / TARGET_STEPS_PER_S:.2f} of the "
-                                 f"target {TARGET_STEPS_PER_S:.0e}; {check}"})
+             "note": f"{max(COUNTS)} separate runs of {STEPS} steps, CPU time: the bound of the ratios below"}]
+    for count, product in variants:
+        rate = count * STEPS / best[count, product]
+        res = results[count, product]
+        check = (f"bitwise equal: {_bitwise(res, refs[:count])}" if product == "exact" else
+                 f"largest difference {_worst_relative(res, refs[:count]):.1e} of the record's maximum")
+        rows.append({"metric": f"integrate_seeds B={count} {product}", "value": rate, "unit": "model-steps/s",
+                     "note": f"{rate / single:.2f}x the single kernel, {rate / TARGET_STEPS_PER_S:.2f} of the "
+                             f"target {TARGET_STEPS_PER_S:.0e} (CPU time); {check}"})
     return rows
 
 

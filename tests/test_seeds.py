@@ -84,8 +84,9 @@ CASES = [  # (B, system, settings): decimated and filtered outputs, links, TE, n
     (8, {"dense_c": True, "meshes": 3}, {"output_every": 5, "chunk_steps": 128}),
     (3, {"dense_c": True, "meshes": 0}, {"output_every": 1, "chunk_steps": 200}),
     (20, {"dense_c": True}, {"output_every": 2, "chunk_steps": 250}),  # the row kernel (< COLUMNS_FROM)
-    (40, {"dense_c": True, "te": 2e-5}, {"output_every": 3, "output_filter": "fir", "chunk_steps": 170}),
-    (70, {"dense_c": False}, {"output_every": 3, "chunk_steps": 300}),  # two blocks of 35 (SEED_BLOCK = 64)
+    (50, {"dense_c": True, "te": 2e-5}, {"output_every": 3, "output_filter": "fir", "chunk_steps": 170}),
+    (100, {"dense_c": False}, {"output_every": 3, "chunk_steps": 300}),  # two column blocks (SEED_BLOCK = 64)
+    (70, {"dense_c": True}, {"output_every": 2, "chunk_steps": 260}),  # two row blocks of 35
 ]
 
 

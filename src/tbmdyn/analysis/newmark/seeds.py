@@ -45,11 +45,13 @@ SEED_BLOCK = 64
 """The realisations advance through each chunk in near-equal blocks of at most this many: one
 block's ``(n, B)`` states and work arrays stay in the core's L2 cache (64 of 64 DOFs: 32 KiB
 each), and the matrix entries loaded for a block serve all its realisations."""
-COLUMNS_FROM = 32
-"""The exact product of a block of at least this many realisations runs the column kernel
-(measured 1.1x the row kernel at 64, 0.55x at 8: with few columns its loops are too short to pay
-for their set-up); the BLAS product always runs the row kernel (its BLAS-3 products are faster on
-``(B, n)`` rows)."""
+COLUMNS_FROM = 48
+"""The exact product of a block of at least this many realisations runs the column kernel. Measured
+on the default machine (CPU time, one process, five interleaved rounds, the single kernel's steps/s
+as the unit): 64 realisations 1.53x (column) against 1.38x (row), 32 realisations 1.32x against
+1.40x, 8 realisations 0.79x against 1.48x (with few columns its loops are too short to pay for
+their set-up). The BLAS product always runs the row kernel (its BLAS-3 products are faster on
+``(B, n)`` rows: 64 realisations 2.29x against 1.77x)."""
 
 
 @dataclass
