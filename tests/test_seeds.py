@@ -84,8 +84,10 @@ CASES = [  # (B, system, settings): decimated and filtered outputs, links, TE, n
     (8, {"dense_c": True, "meshes": 3}, {"output_every": 5, "chunk_steps": 128}),
     (3, {"dense_c": True, "meshes": 0}, {"output_every": 1, "chunk_steps": 200}),
     (20, {"dense_c": True}, {"output_every": 2, "chunk_steps": 250}),  # the row kernel (< COLUMNS_FROM)
-    (50, {"dense_c": True, "te": 2e-5}, {"output_every": 3, "output_filter": "fir", "chunk_steps": 170}),
-    (100, {"dense_c": False}, {"output_every": 3, "chunk_steps": 300}),  # two column blocks (SEED_BLOCK = 64)
+    (50, {"dense_c": True, "te": 2e-5}, {"output_every": 1, "store_acceleration": True, "chunk_steps": 170}),
+    (64, {"dense_c": True, "meshes": 3}, {"output_every": 5, "chunk_steps": 128}),  # the column kernel
+    (100, {"dense_c": False}, {"output_every": 1, "chunk_steps": 300}),  # two column blocks (SEED_BLOCK = 64)
+    (100, {"dense_c": True}, {"output_every": 4, "output_filter": "fir", "chunk_steps": 450}),  # 327-step calls
     (70, {"dense_c": True}, {"output_every": 2, "chunk_steps": 260}),  # two row blocks of 35
 ]
 
@@ -97,7 +99,7 @@ def test_seeds_equal_separate_runs(count, spec, settings, product):
     rng = np.random.default_rng(100 + count)
     F = rng.normal(size=(count, STEPS + 1, N))  # each realisation its own load
     x0 = rng.normal(scale=1e-3, size=(count, N))
-    probe = _probe(mesh) if count != 8 else None
+    probe = _probe(mesh) if count not in (8, 64) else None  # links at output_every > 1: the row kernel
     res = nm.integrate_seeds(M, C, K, F, DT, STEPS, count=count, mesh=mesh, x0=x0, links=probe, product=product,
                              **settings)
     refs = [nm.integrate(M, C, K, F[b], DT, STEPS, mesh=mesh, x0=x0[b], links=probe, **settings)

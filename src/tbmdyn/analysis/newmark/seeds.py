@@ -70,10 +70,10 @@ class SeedBlock:
 
     @classmethod
     def of(cls, X: np.ndarray, V: np.ndarray, A: np.ndarray, lo: int, hi: int, n_mesh: int,
-           blas: bool) -> SeedBlock:
+           columns: bool) -> SeedBlock:
         """The block of rows ``lo:hi`` of the ``(count, n)`` states (transposed for the column kernel)."""
         n, nb = X.shape[1], hi - lo
-        if blas or nb < COLUMNS_FROM:
+        if not columns:
             return cls(lo, hi, False, X[lo:hi], V[lo:hi], A[lo:hi], tuple(np.empty((nb, n)) for _ in range(4)))
         columns = tuple(np.empty((n, nb)) for _ in range(4))  # W, U, FH, XN
         work = (*columns, np.empty((max(4, n_mesh), nb)), np.empty((n, 4, nb)), np.empty(nb, np.bool_))
@@ -84,6 +84,27 @@ class SeedBlock:
         if self.columns:
             for S, own in zip((X, V, A), (self.x, self.v, self.a), strict=True):
                 S[self.lo : self.hi] = own.T
+
+
+FULL_BLOCK_REALISATION_STEPS = 8 * FILTER_BLOCK_STEPS
+"""When every step is kept for the filter, a kernel call writes this many realisation-steps (the
+single system's block of 4,096 steps for eight realisations): the full-rate buffers, 2-3 x 64 DOFs x
+8 bytes per realisation-step (32 MiB here), stay near the cache instead of growing with the count
+(64 realisations of 4,096 steps were 268 MiB: measured 0.64-0.85x the separate runs, written and
+read back through memory)."""
+
+
+def use_columns(width: int, blas: bool, write_full: bool) -> bool:
+    """Whether a block of ``width`` realisations runs the column kernel: the exact product, at least
+    :data:`COLUMNS_FROM` wide, and not writing every step for the filter (the column kernel
+    transposes each step's state into the full-rate rows: measured 1.27x against the row kernel's
+    1.35x the separate runs, 64 realisations, FIR output)."""
+    return not blas and not write_full and width >= COLUMNS_FROM
+
+
+def full_block_steps(count: int) -> int:
+    """Steps per kernel call of ``count`` realisations when every step is kept for the filter."""
+    return min(FILTER_BLOCK_STEPS, max(256, FULL_BLOCK_REALISATION_STEPS // count))
 
 
 def blas_requested(product: str) -> bool:
@@ -220,7 +241,7 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     recorders = [None if links is None else LinkRecorder(links, model.mesh, n_steps, output_every, fir)
                  for _ in range(count)]
     write_full = fir is not None or (links is not None and output_every > 1)
-    sub = FILTER_BLOCK_STEPS if write_full else chunk_steps
+    sub = full_block_steps(count) if write_full else chunk_steps
     full = [np.empty((count, sub if write_full else 0, n)) for _ in range(3)]
     if not write_full or not store_acceleration:
         full[2] = np.empty((count, 0, n))
@@ -266,7 +287,7 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     preload = np.ascontiguousarray(m.preload) if m.n_mesh else np.zeros(1)
     failed = np.full(count, -1, np.int64)
     bounds = np.linspace(0, count, -(-count // SEED_BLOCK) + 1).round().astype(int)  # near-equal blocks
-    blocks = [SeedBlock.of(X, V, A, int(b0), int(b1), m.n_mesh, blas)
+    blocks = [SeedBlock.of(X, V, A, int(b0), int(b1), m.n_mesh, use_columns(int(b1 - b0), blas, write_full))
               for b0, b1 in itertools.pairwise(bounds)]
     with one_blas_thread() if blas else contextlib.nullcontext():  # one core: the BLAS too
         while True:
