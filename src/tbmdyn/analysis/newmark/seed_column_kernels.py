@@ -1,12 +1,13 @@
 """The numba kernel of many load realisations of one system, the realisations side by side.
 
 The exact product's kernel for blocks of at least
-:data:`tbmdyn.analysis.newmark.seeds.COLUMNS_FROM` realisations (below that, and for the BLAS
-product, :mod:`tbmdyn.analysis.newmark.seed_kernels`, one realisation per row, is faster).
+:data:`tbmdyn.analysis.newmark.seeds.COLUMNS_FROM` realisations that do not keep every step for
+the filter (otherwise, and for the BLAS product, :mod:`tbmdyn.analysis.newmark.seed_kernels`,
+one realisation per row, is faster).
 
 B realisations (seeds) of one system share its contact-state sequence (a function of time alone),
 so they share every cached inverse, the step stiffnesses and the switching corrections; only the
-force rows and the states differ. :func:`seeds_chunk` advances all B states through a chunk of
+force rows and the states differ. :func:`seed_columns_chunk` advances all B states through a chunk of
 steps. The states are laid out ``(n, B)``: row ``i`` holds DOF ``i`` of every realisation, so each
 realisation is a column and every loop of a step runs over the realisations innermost, in SIMD
 lanes. A lane does, for its realisation, exactly the floating-point operations of
@@ -16,11 +17,8 @@ lanes. A lane does, for its realisation, exactly the floating-point operations o
 tree) while one matrix entry is applied to all B columns; the reductions of the mesh updates and of
 the switching correction become B-wide vector sums with each lane's order unchanged; the small
 Woodbury system is factored once and its eliminations applied to every column. The results are
-therefore bitwise those of separate runs. With ``blas`` the two dense products (the damping's and
-the inverse's) are BLAS-3 matrix products (``np.dot``, which numba hands to the BLAS of SciPy): the
-BLAS's own summation order and fused multiply-adds, so the results differ from separate runs by
-rounding (about the machine epsilon per step, amplified by the displacement form's
-``c0 (x_new - x)`` for the slow modes).
+therefore bitwise those of separate runs. (The BLAS product runs the row kernel of
+:mod:`tbmdyn.analysis.newmark.seed_kernels`: its BLAS-3 products are faster on rows.)
 """
 
 from __future__ import annotations
@@ -30,7 +28,7 @@ from numba import njit
 
 ROW_TILE = 32
 """Rows of the product's output kept in L1 while all of ``Y`` streams past them (32 rows of 64
-columns: 16 KiB; 8, 16 and 64 measured no faster)."""
+columns: 16 KiB; 8, 16 and 64 measured no faster, on a busy machine)."""
 
 
 def exact_product(At, Y, out, fresh):
@@ -142,9 +140,9 @@ def _seed_columns_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, t
     ``ST`` ``(n, 4, B)`` (the current output block's statistics), ``ok`` ``(B,)`` bool; the
     outputs ``out_*``, ``full_*`` ``(B, ., n)`` and ``stats`` ``(B, n_out, n, 4)``. The contact
     terms (``slots``, ``kstep``, ``nsw``, ``te_e``) and ``kprev``/``eprev`` are shared; ``nm`` is
-    the mesh count. ``blas``: the dense products by ``np.dot`` (module docstring). Returns the
-    chunk row of the first step whose new state is not finite in some realisation (``failed[b]``
-    marks which; the states hold the step before), else -1.
+    the mesh count. ``blas`` is not read (the exact product only; the argument keeps the row
+    kernel's argument list). Returns the chunk row of the first step whose new state is not finite
+    in some realisation (``failed[b]`` marks which; the states hold the step before), else -1.
 
     Each realisation's operations are those of the single-system kernel in its order; only
     independent loops are merged (several meshes' terms in one pass, the new state computed into
@@ -225,12 +223,7 @@ def _seed_columns_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, t
                         acc[b] += mv * W[mi, b]
                 for b in range(nb):
                     FH[i, b] += acc[b]
-        if use_c_dense and blas:
-            np.dot(c_dense.T, U, XN)
-            for i in range(n):
-                for b in range(nb):
-                    FH[i, b] += XN[i, b]
-        elif use_c_dense:
+        if use_c_dense:
             exact_product(c_dense, U, FH, False)
         else:  # SELL-4 (kernels.newmark_chunk)
             for sl in range(c_rows.shape[0]):
@@ -272,10 +265,7 @@ def _seed_columns_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, t
                     for b in range(nb):
                         FH[i, b] += cg
         # x_{n+1} = K_hat^-1 F_hat
-        if blas:
-            np.dot(kinv_t[s].T, FH, XN)
-        else:
-            exact_product(kinv_t[s], FH, XN, True)
+        exact_product(kinv_t[s], FH, XN, True)
         if r > 0:  # Woodbury, one small factorization for all the columns
             for p1 in range(r):
                 for b in range(nb):
