@@ -283,6 +283,11 @@ def _seed_columns_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, t
                     smat[p1, p2] = d * gug[s, sw[p1], sw[p2]]
                 smat[p1, p1] += 1.0
             solve_small_columns(smat, r, T)
+            for i in range(n):
+                for p1 in range(r):
+                    ui = ug[s, sw[p1], i]
+                    for b in range(nb):
+                        XN[i, b] -= T[p1, b] * ui
         rr = (step0 + k) // out_every  # the full-rate statistics of the step's output block
         if rr != cur:
             if cur >= 0:
@@ -292,10 +297,6 @@ def _seed_columns_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, t
         for b in range(nb):
             ok[b] = True
         for i in range(n):  # W, U are free now: they take the new a, v
-            for p1 in range(r):
-                ui = ug[s, sw[p1], i]
-                for b in range(nb):
-                    XN[i, b] -= T[p1, b] * ui
             for b in range(nb):
                 xi = XN[i, b]
                 an = c0 * (xi - X[i, b]) - c2 * V[i, b] - c3 * A[i, b]
