@@ -118,6 +118,17 @@ def load_block_stats(ST, stats, r):
                 ST[i, c, b] = stats[b, r, i, c]
 
 
+def start_block_stats(ST):
+    """``ST`` set to an empty block's statistics: sums 0, minimum +inf, maximum -inf (as the driver
+    initialises ``stats``)."""
+    for i in range(ST.shape[0]):
+        for b in range(ST.shape[2]):
+            ST[i, 0, b] = 0.0
+            ST[i, 1, b] = 0.0
+            ST[i, 2, b] = np.inf
+            ST[i, 3, b] = -np.inf
+
+
 def store_block_stats(ST, stats, r):
     """``ST[i, c, b]`` back into ``stats[b, r, i, c]``."""
     for b in range(ST.shape[2]):
@@ -292,7 +303,10 @@ def _seed_columns_chunk(X, V, A, F, k_first, k_stop, step0, slots, kstep, nsw, t
         if rr != cur:
             if cur >= 0:
                 store_block_stats(ST, stats, cur)
-            load_block_stats(ST, stats, rr)
+            if (step0 + k) % out_every == 0:  # the block's first step: the driver's initial values
+                start_block_stats(ST)
+            else:  # a block begun before this call (or block 0, which holds step 0)
+                load_block_stats(ST, stats, rr)
             cur = rr
         for b in range(nb):
             ok[b] = True
@@ -358,4 +372,5 @@ exact_product = njit(fastmath=False, inline="always", **_OPTS)(exact_product)
 solve_small_columns = njit(fastmath=False, **_OPTS)(solve_small_columns)
 load_block_stats = njit(fastmath=False, **_OPTS)(load_block_stats)
 store_block_stats = njit(fastmath=False, **_OPTS)(store_block_stats)
+start_block_stats = njit(fastmath=False, **_OPTS)(start_block_stats)
 seed_columns_chunk = njit(fastmath=False, **_OPTS)(_seed_columns_chunk)
