@@ -153,14 +153,15 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     product : {"exact", "blas"}
         ``"exact"`` (default): every realisation does the floating-point operations of its
         separate :func:`integrate` run in the same order, so the results are bitwise equal; the
-        products are only blocked over the realisations (a row block of the matrix applied to
-        two realisations at a time). ``"blas"``: the two dense products of a step are BLAS-3
-        matrix products over the realisations (one BLAS thread), faster from about eight
+        products are only blocked over the realisations (from :data:`COLUMNS_FROM` realisations
+        side by side, one matrix entry for the whole block; below, a row block of the matrix
+        applied to two realisations at a time). ``"blas"``: the two dense products of a step are
+        BLAS-3 matrix products over the realisations (one BLAS thread), faster from about 32
         realisations on; the BLAS sums in its own order and with fused multiply-adds, so the
         results equal separate runs to rounding only: each step rounds differently by about the
-        machine epsilon, and the differences accumulate slowly through the lightly damped modes
-        (measured: up to 1.5e-12 of a record's largest value over 600 steps of small test
-        systems, 2e-11 over 4,000 steps of the default machine).
+        machine epsilon, amplified in the slow modes by the displacement form (measured: up to
+        1.5e-12 of a record's largest value over 600 steps of small test systems, 2e-11 over
+        4,000 steps of the default machine, 8e-12 already for one realisation).
 
     Returns
     -------
