@@ -1,16 +1,20 @@
 """Many load realisations of one system in one kernel: :func:`integrate_seeds`.
 
 The realisations share the system, its contact-state schedule and every cached inverse; each
-step of the kernel (:mod:`tbmdyn.analysis.newmark.seed_kernels`) is one matrix-matrix product
-over the B realisations instead of B matrix-vector products. The decimation, the full-rate
-statistics and the link forces are those of :func:`~tbmdyn.analysis.newmark.integrate`, per
-realisation.
+step of the kernel is one matrix-matrix product over the B realisations instead of B
+matrix-vector products: :mod:`tbmdyn.analysis.newmark.seed_column_kernels` (realisations side by
+side in SIMD lanes) for the exact product of a block of at least :data:`COLUMNS_FROM`
+realisations, :mod:`tbmdyn.analysis.newmark.seed_kernels` (one realisation per row) otherwise.
+The decimation, the full-rate statistics and the link forces are those of
+:func:`~tbmdyn.analysis.newmark.integrate`, per realisation.
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,13 +36,75 @@ from tbmdyn.analysis.newmark.problem import (
     NonFiniteResponse,
     as_float_array,
 )
+from tbmdyn.analysis.newmark.seed_column_kernels import seed_columns_chunk
 from tbmdyn.analysis.newmark.seed_kernels import seeds_chunk
 from tbmdyn.runtime import one_blas_thread
 
 PRODUCTS = ("exact", "blas")
-SEED_BLOCK = 16
-"""With the exact product, the realisations advance through each chunk in blocks of this many (their
-states and work rows stay in cache); the BLAS product takes them all at once."""
+SEED_BLOCK = 64
+"""The realisations advance through each chunk in near-equal blocks of at most this many: one
+block's ``(n, B)`` states and work arrays stay in the core's L2 cache (64 of 64 DOFs: 32 KiB
+each), and the matrix entries loaded for a block serve all its realisations."""
+COLUMNS_FROM = 48
+"""The exact product of a block of at least this many realisations runs the column kernel. Measured
+on the default machine (CPU time, one process, five interleaved rounds, the single kernel's steps/s
+as the unit): 64 realisations 1.53x (column) against 1.38x (row), 32 realisations 1.32x against
+1.40x, 8 realisations 0.79x against 1.48x (with few columns its loops are too short to pay for
+their set-up). The BLAS product always runs the row kernel (its BLAS-3 products are faster on
+``(B, n)`` rows: 64 realisations 2.29x against 1.77x)."""
+
+
+@dataclass
+class SeedBlock:
+    """Realisations ``lo .. hi - 1`` laid out for their kernel: ``(n, B)`` states and work arrays for
+    :func:`seed_columns_chunk` (``columns``), else views of the ``(count, n)`` states and ``(B, n)``
+    work rows for :func:`seeds_chunk`."""
+
+    lo: int
+    hi: int
+    columns: bool
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    work: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, X: np.ndarray, V: np.ndarray, A: np.ndarray, lo: int, hi: int, n_mesh: int,
+           columns: bool) -> SeedBlock:
+        """The block of rows ``lo:hi`` of the ``(count, n)`` states (transposed for the column kernel)."""
+        n, nb = X.shape[1], hi - lo
+        if not columns:
+            return cls(lo, hi, False, X[lo:hi], V[lo:hi], A[lo:hi], tuple(np.empty((nb, n)) for _ in range(4)))
+        columns = tuple(np.empty((n, nb)) for _ in range(4))  # W, U, FH, XN
+        work = (*columns, np.empty((max(4, n_mesh), nb)), np.empty((n, 4, nb)), np.empty(nb, np.bool_))
+        return cls(lo, hi, True, *(np.ascontiguousarray(S[lo:hi].T) for S in (X, V, A)), work)
+
+    def back(self, X: np.ndarray, V: np.ndarray, A: np.ndarray) -> None:
+        """The block's states into rows ``lo:hi`` of the ``(count, n)`` states (the row kernel's are views)."""
+        if self.columns:
+            for S, own in zip((X, V, A), (self.x, self.v, self.a), strict=True):
+                S[self.lo : self.hi] = own.T
+
+
+FULL_BLOCK_REALISATION_STEPS = 8 * FILTER_BLOCK_STEPS
+"""When every step is kept for the filter, a kernel call writes this many realisation-steps (the
+single system's block of 4,096 steps for eight realisations): the full-rate buffers, 2-3 x 64 DOFs x
+8 bytes per realisation-step (32 MiB here), stay near the cache instead of growing with the count
+(64 realisations of 4,096 steps were 268 MiB: measured 0.64-0.85x the separate runs, written and
+read back through memory)."""
+
+
+def use_columns(width: int, blas: bool, write_full: bool) -> bool:
+    """Whether a block of ``width`` realisations runs the column kernel: the exact product, at least
+    :data:`COLUMNS_FROM` wide, and not writing every step for the filter (the column kernel
+    transposes each step's state into the full-rate rows: measured 1.27x against the row kernel's
+    1.35x the separate runs, 64 realisations, FIR output)."""
+    return not blas and not write_full and width >= COLUMNS_FROM
+
+
+def full_block_steps(count: int) -> int:
+    """Steps per kernel call of ``count`` realisations when every step is kept for the filter."""
+    return min(FILTER_BLOCK_STEPS, max(256, FULL_BLOCK_REALISATION_STEPS // count))
 
 
 def blas_requested(product: str) -> bool:
@@ -87,14 +153,15 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     product : {"exact", "blas"}
         ``"exact"`` (default): every realisation does the floating-point operations of its
         separate :func:`integrate` run in the same order, so the results are bitwise equal; the
-        products are only blocked over the realisations (a row block of the matrix applied to
-        two realisations at a time). ``"blas"``: the two dense products of a step are BLAS-3
-        matrix products over the realisations (one BLAS thread), faster from about eight
+        products are only blocked over the realisations (from :data:`COLUMNS_FROM` realisations
+        side by side, one matrix entry for the whole block; below, a row block of the matrix
+        applied to two realisations at a time). ``"blas"``: the two dense products of a step are
+        BLAS-3 matrix products over the realisations (one BLAS thread), faster from about 32
         realisations on; the BLAS sums in its own order and with fused multiply-adds, so the
         results equal separate runs to rounding only: each step rounds differently by about the
-        machine epsilon, and the differences accumulate slowly through the lightly damped modes
-        (measured: up to 1.5e-12 of a record's largest value over 600 steps of small test
-        systems, 2e-11 over 4,000 steps of the default machine).
+        machine epsilon, amplified in the slow modes by the displacement form (measured: up to
+        1.5e-12 of a record's largest value over 600 steps of small test systems, 2e-11 over
+        4,000 steps of the default machine, 8e-12 already for one realisation).
 
     Returns
     -------
@@ -163,13 +230,11 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
           gamma / beta - 1.0, dt * (gamma / (2.0 * beta) - 1.0))
     model.start(co[0], co[1])
     blas = blas_requested(product)
-    block = count if blas else SEED_BLOCK
     n_out = n_steps // output_every + 1
     A = np.empty((count, n))
     out_x = np.empty((count, n_out, n))
     out_v = np.empty((count, n_out, n))
     out_a = np.empty((count, n_out if store_acceleration else 0, n))
-    work = [np.empty((count, n)) for _ in range(4)]
     stats = np.zeros((count, n_out, n, 4))
     stats[..., 2] = np.inf
     stats[..., 3] = -np.inf
@@ -177,7 +242,7 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     recorders = [None if links is None else LinkRecorder(links, model.mesh, n_steps, output_every, fir)
                  for _ in range(count)]
     write_full = fir is not None or (links is not None and output_every > 1)
-    sub = FILTER_BLOCK_STEPS if write_full else chunk_steps
+    sub = full_block_steps(count) if write_full else chunk_steps
     full = [np.empty((count, sub if write_full else 0, n)) for _ in range(3)]
     if not write_full or not store_acceleration:
         full[2] = np.empty((count, 0, n))
@@ -222,6 +287,9 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
     minv_g = np.ascontiguousarray(m.minv_g) if m.n_mesh else np.zeros((1, n))
     preload = np.ascontiguousarray(m.preload) if m.n_mesh else np.zeros(1)
     failed = np.full(count, -1, np.int64)
+    bounds = np.linspace(0, count, -(-count // SEED_BLOCK) + 1).round().astype(int)  # near-equal blocks
+    blocks = [SeedBlock.of(X, V, A, int(b0), int(b1), m.n_mesh, use_columns(int(b1 - b0), blas, write_full))
+              for b0, b1 in itertools.pairwise(bounds)]
     with one_blas_thread() if blas else contextlib.nullcontext():  # one core: the BLAS too
         while True:
             k_first = 1 if i_start == 0 else 0
@@ -232,20 +300,22 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
                 k_hi = min(rows, k_lo + sub)
                 kp0, ep0 = kprev.copy(), eprev.copy()
                 first_bad = []
-                for b0 in range(0, count, block):  # a block's states stay in cache through the chunk
-                    b1 = min(count, b0 + block)
+                for blk in blocks:  # a block's states stay in cache through the chunk
                     kprev[:], eprev[:] = kp0, ep0  # every block starts from the chunk's mesh state
-                    bb = slice(b0, b1)
-                    bad = seeds_chunk(X[bb], V[bb], A[bb], F[bb], k_lo, k_hi, i_start, slots, kstep, nsw, te,
-                                      m.use_te, m.n_mesh, cache.kinv_t, cache.fstate, cache.kstate, cache.ug,
-                                      cache.gug, gvec, minv_g, preload, m.m_diag, not m.m_is_diag, m.m_ptr, m.m_idx,
-                                      m.m_val, m.c_diag, c_dense, use_c_dense, m.c_rows, m.c_ptr, m.c_idx, m.c_val,
-                                      *co, dt, gamma, output_every, out_x[bb], out_v[bb], out_a[bb],
-                                      store_acceleration, *(w[bb] for w in work), blas, failed[bb], kprev, eprev,
-                                      write_full, k_lo, *(f[bb] for f in full), stats[bb])
+                    bb = slice(blk.lo, blk.hi)
+                    kernel = seed_columns_chunk if blk.columns else seeds_chunk  # the same arguments but the work
+                    bad = kernel(blk.x, blk.v, blk.a, F[bb], k_lo, k_hi, i_start, slots, kstep, nsw, te,
+                                 m.use_te, m.n_mesh, cache.kinv_t, cache.fstate, cache.kstate, cache.ug,
+                                 cache.gug, gvec, minv_g, preload, m.m_diag, not m.m_is_diag, m.m_ptr, m.m_idx,
+                                 m.m_val, m.c_diag, c_dense, use_c_dense, m.c_rows, m.c_ptr, m.c_idx, m.c_val,
+                                 *co, dt, gamma, output_every, out_x[bb], out_v[bb], out_a[bb],
+                                 store_acceleration, *blk.work, blas, failed[bb], kprev, eprev,
+                                 write_full, k_lo, *(f[bb] for f in full), stats[bb])
                     if bad >= 0:
-                        first_bad.append((bad, b0 + int(np.flatnonzero(failed[bb] >= 0)[0])))
+                        first_bad.append((bad, blk.lo + int(np.flatnonzero(failed[bb] >= 0)[0])))
                 if first_bad:  # the earliest failing step (lowest realisation on a tie)
+                    for blk in blocks:
+                        blk.back(X, V, A)
                     bad, b = min(first_bad)
                     raise fail(b, i_start + bad, m.replay(X[b], V[b], A[b], F[b, bad], int(slots[bad]),
                                                           te[bad] if m.use_te else te, co, dt, gamma))
@@ -271,6 +341,8 @@ def integrate_seeds(M: np.ndarray, C: np.ndarray, K_base: np.ndarray,
             F = force_rows(i_start, i_stop)
             terms = m.chunk_terms(t0, dt, i_start, i_stop)
 
+    for blk in blocks:
+        blk.back(X, V, A)
     for decs in decimators:
         for dec in decs:
             dec.finish()
