@@ -43,7 +43,9 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
                                              "Hz")] = "2:100",
            event: Annotated[list[str] | None, typer.Option("--event", help="NAME:PARAM=VALUE,... adds the "
                                                            "section 'Events', one nonlinear run per event "
-                                                           "(repeatable)")] = None) -> None:
+                                                           "(repeatable)")] = None,
+           png: Annotated[bool, typer.Option("--png", help="also write every figure as PNG (150 dpi) "
+                                             "beside its SVG")] = False) -> None:
     """Everything for one machine as a self-contained HTML report: DIR/index.html, figures, data."""
     from tbmdyn.cli.measure_commands import parse_band
 
@@ -60,7 +62,7 @@ def report(output: Annotated[Path, typer.Option("--output", "-o", help="report f
                               duration=duration, source=str(config) if config else None,
                               overrides=set_ or (), progress=stage, single_file=single_file,
                               measured=measured, sensors=sensors, measured_band=measured_band,
-                              events=event or (), studies_quick=studies_quick)
+                              events=event or (), studies_quick=studies_quick, png=png)
     for warning in result.warnings:
         sys.stderr.write(f"tbmdyn: warning: {warning}\n")
     make_console(stderr=True).print(f"wrote {result.index} ({result.size_bytes / 1e6:.1f} MB, "

@@ -1,6 +1,6 @@
 """The HTML report (``tbmdyn report``): one machine in, one self-contained folder out.
 
-:func:`write_report` writes ``DIR/index.html`` with its figures (SVG and PNG), the CSV data behind
+:func:`write_report` writes ``DIR/index.html`` with its figures (SVG; PNG on request), the CSV data behind
 every figure and table, and the resolved ``machine.toml``; :func:`terminal_progress` and
 :func:`stage_count` give it a progress bar. The modules, one concern each: :mod:`.build` (the
 run), :mod:`.staging` (the folder, written atomically), :mod:`.html` (the page),

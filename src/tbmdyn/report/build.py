@@ -1,7 +1,7 @@
 """``write_report``: one machine in, one self-contained report folder out.
 
 ``DIR/index.html`` opens from disk with no server and no network: figures are files beside it
-(``figures/*.svg`` shown, ``*.png`` linked), the data behind every figure and table are CSV files
+(``figures/*.svg``; ``*.png`` too with ``png=True``), the data behind every figure and table are CSV files
 in ``data/``, the resolved machine is ``machine.toml``. The folder is written atomically
 (:mod:`tbmdyn.report.staging`).
 
@@ -120,7 +120,7 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                  progress: Stages | None = None, single_file: bool = False,
                  measured: str | Path | None = None, sensors: str | Path | None = None,
                  measured_band: tuple[float, float] = (2.0, 100.0), events: Sequence[str] = (),
-                 studies_quick: bool = False) -> ReportResult:
+                 studies_quick: bool = False, png: bool = False) -> ReportResult:
     """Write the HTML report of ``machine`` into the folder ``out_dir``.
 
     The report is built in a temporary sibling folder and renamed into place when complete: an
@@ -132,7 +132,7 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     machine : Machine, str, Path or None
         A machine, a machine TOML file, or None for the built-in machine.
     out_dir : str or Path
-        The report folder: ``index.html``, ``figures/`` (SVG, PNG), ``data/`` (CSV), ``machine.toml``;
+        The report folder: ``index.html``, ``figures/`` (SVG), ``data/`` (CSV), ``machine.toml``;
         with ``single_file``, the one ``.html`` file to write.
     studies : bool
         Also run the paper's four parameter studies (slow).
@@ -158,6 +158,9 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     events : sequence of str
         Operating events ``NAME:PARAM=VALUE,...`` (docs/model.md §16): the report gets the section
         "Events", one nonlinear run per event (none by default).
+    png : bool
+        Also write every figure as PNG (150 dpi) beside its SVG, linked from the page. Off by
+        default: it draws every figure a second time (a third of a default report's CPU).
 
     Returns
     -------
@@ -218,7 +221,7 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     staging = staging_dir(target)
     warnings: list[str] = []
     status: dict[str, str] = {}
-    page = Page(staging, jobs=FigureJobs())
+    page = Page(staging, jobs=FigureJobs(), png=png)
     try:
         (staging / "machine.toml").write_text(commented_toml(machine), encoding="utf-8")
         with stage("modal analysis"):

@@ -1,4 +1,4 @@
-"""Saving the report's figures in parallel: each figure's SVG and PNG written by a forked child.
+"""Saving the report's figures in parallel: each figure's files (SVG; PNG on request) written by a forked child.
 
 Drawing a figure's files (matplotlib's layout, text and rasterisation: most of a report's time)
 needs nothing from the rest of the report, so :class:`FigureJobs` forks a child per figure that
@@ -14,6 +14,7 @@ run's. Without ``os.fork`` (or with one core) figures are saved in place.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from matplotlib.figure import Figure
@@ -21,6 +22,9 @@ from matplotlib.figure import Figure
 from tbmdyn.style import save_figure
 
 __all__ = ["FigureJobs", "usable_cores"]
+
+_Job = tuple[Figure, Path, str, tuple[str, ...]]
+"""A figure, its folder, its file stem and its formats."""
 
 
 def usable_cores() -> int:
@@ -33,39 +37,39 @@ class FigureJobs:
 
     def __init__(self, workers: int | None = None):
         self.workers = max(1, min(4, usable_cores() if workers is None else workers))
-        self._running: dict[int, tuple[Figure, Path, str]] = {}
-        self._pending: list[tuple[Figure, Path, str]] = []
+        self._running: dict[int, _Job] = {}
+        self._pending: list[_Job] = []
 
     @property
     def parallel(self) -> bool:
         return self.workers > 1 and hasattr(os, "fork")
 
-    def save(self, fig: Figure, directory: Path, stem: str) -> None:
-        """Write ``directory/stem.svg`` and ``.png`` now, or in a child (done by :meth:`wait`)."""
+    def save(self, fig: Figure, directory: Path, stem: str, formats: Sequence[str] = ("svg", "png")) -> None:
+        """Write ``directory/stem.FMT`` for each of ``formats`` now, or in a child (done by :meth:`wait`)."""
         if not self.parallel:
-            save_figure(fig, directory, stem)
+            save_figure(fig, directory, stem, formats)
             return
-        self._pending.append((fig, directory, stem))
+        self._pending.append((fig, directory, stem, tuple(formats)))
         self._collect_finished()
         self._launch(self.workers - 1)  # the parent keeps one core while it computes
 
     def _launch(self, limit: int) -> None:
         while self._pending and len(self._running) < limit:
-            fig, directory, stem = self._pending.pop(0)
+            job = self._pending.pop(0)
             pid = os.fork()
             if pid == 0:  # the child: write the files and leave without running the parent's cleanup
                 code = 1
                 try:
-                    save_figure(fig, directory, stem)
+                    save_figure(*job)
                     code = 0
                 finally:
                     os._exit(code)
-            self._running[pid] = (fig, directory, stem)
+            self._running[pid] = job
 
     def _finished(self, pid: int, status: int) -> None:
-        fig, directory, stem = self._running.pop(pid)
+        job = self._running.pop(pid)
         if os.waitstatus_to_exitcode(status) != 0:  # failed or killed: draw it here
-            save_figure(fig, directory, stem)
+            save_figure(*job)
 
     def _collect_finished(self) -> None:
         for pid in list(self._running):

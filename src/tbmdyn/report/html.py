@@ -4,8 +4,9 @@ The tables and the static figures need no script (the interactive figures, :mod:
 do); one small inline script fills the hidden
 ``<pre id="selfcheck">`` (images loaded, headings, first frequencies, errors) so a headless browser
 can verify it; with interactive figures it is written again, ``plots.complete`` true, once all
-have been drawn. :class:`Page` writes figures (SVG shown, PNG linked) and CSV data into the report
-folder and returns the HTML that shows them.
+have been drawn. :class:`Page` writes figures (SVG shown; PNG beside it, linked, only on request:
+drawing a figure a second time for its PNG was a third of a report's CPU) and CSV data into the
+report folder and returns the HTML that shows them.
 """
 
 from __future__ import annotations
@@ -121,17 +122,28 @@ class Page:
     jobs: FigureJobs | None = None
     """Saves the figures' files in child processes (:mod:`tbmdyn.report.figure_jobs`); None: in
     place. With jobs, the files exist once :meth:`wait` returns."""
+    png: bool = False
+    """Also write every figure as ``figures/STEM.png`` (:data:`tbmdyn.style.PNG_DPI`), linked beside
+    its SVG; by default only the SVG (vector: it prints and zooms sharp) is written."""
 
     def wait(self) -> None:
         """Wait until every figure's files are written."""
         if self.jobs is not None:
             self.jobs.wait()
 
+    @property
+    def formats(self) -> tuple[str, ...]:
+        """The files written per figure: ``("svg",)``, or ``("svg", "png")`` with :attr:`png`."""
+        return ("svg", "png") if self.png else ("svg",)
+
     def _save(self, fig: Figure, stem: str) -> None:
         if self.jobs is not None:
-            self.jobs.save(fig, self.root / "figures", stem)
+            self.jobs.save(fig, self.root / "figures", stem, self.formats)
         else:
-            save_figure(fig, self.root / "figures", stem)
+            save_figure(fig, self.root / "figures", stem, self.formats)
+
+    def _file_links(self, stem: str) -> list[str]:
+        return [f'<a href="figures/{stem}.{ext}">{ext.upper()}</a>' for ext in self.formats]
 
     def __post_init__(self) -> None:
         (self.root / "figures").mkdir()
@@ -149,31 +161,32 @@ class Page:
         return rel
 
     def figure(self, fig: Figure, stem: str, caption: str, alt: str, data: Sequence[str] = ()) -> str:
-        """Save ``fig`` as ``figures/STEM.svg`` and ``.png``; the ``<figure>`` showing it, linking ``data``."""
+        """Save ``fig`` as ``figures/STEM.svg`` (and ``.png``, :attr:`png`); the ``<figure>`` showing
+        it, linking ``data``."""
         t0 = time.perf_counter()
         with deferred_signals():  # an interrupt inside matplotlib's C code would be swallowed: raise it after
             self._save(fig, stem)
         self.figure_time += time.perf_counter() - t0
         width, height = (round(v * 96) for v in fig.get_size_inches())
-        links = [f'<a href="figures/{stem}.svg">SVG</a>', f'<a href="figures/{stem}.png">PNG</a>']
+        links = self._file_links(stem)
         links += [f'<a href="{escape(d)}">{escape(Path(d).name)}</a>' for d in data]
-        return (f'<figure id="fig-{stem}"><a href="figures/{stem}.png">'
+        return (f'<figure id="fig-{stem}"><a href="figures/{stem}.{self.formats[-1]}">'
                 f'<img src="figures/{stem}.svg" alt="{escape(alt)}" width="{width}" '
                 f'height="{height}"></a><figcaption>{caption} '
                 f'<span class="links">[{" · ".join(links)}]</span></figcaption></figure>')
 
     def static_figure(self, fig: Figure, stem: str, alt: str) -> tuple[str, list[str]]:
-        """Save ``fig`` as ``figures/STEM.svg`` and ``.png``: the collapsed ``<details>`` showing it
-        (for print and papers) and its links."""
+        """Save ``fig`` as ``figures/STEM.svg`` (and ``.png``, :attr:`png`): the collapsed
+        ``<details>`` showing it (for print and papers) and its links."""
         t0 = time.perf_counter()
         with deferred_signals():
             self._save(fig, stem)
         self.figure_time += time.perf_counter() - t0
         width, height = (round(v * 96) for v in fig.get_size_inches())
-        links = [f'<a href="figures/{stem}.svg">SVG</a>', f'<a href="figures/{stem}.png">PNG</a>']
-        return (f'<details class="static"><summary>static figure (SVG, PNG for print and papers)</summary>'
+        kinds = ", ".join(ext.upper() for ext in self.formats)
+        return (f'<details class="static"><summary>static figure ({kinds}, for print and papers)</summary>'
                 f'<img src="figures/{stem}.svg" alt="{escape(alt)}" width="{width}" height="{height}">'
-                "</details>"), links
+                "</details>"), self._file_links(stem)
 
     def plot(self, web: dict[str, Any], div_id: str) -> str:
         """The ``<div>`` of the interactive (Plotly) figure ``web``; its height from its layout."""
@@ -186,7 +199,7 @@ class Page:
     def interactive(self, web: dict[str, Any], fig: Figure, stem: str, caption: str, alt: str,
                     data: Sequence[str] = ()) -> str:
         """An interactive figure (zoom, hover) with its static version ``fig`` saved beside it as
-        ``figures/STEM.svg``/``.png``; the ``<figure>`` showing both, linking ``data``."""
+        ``figures/STEM.svg`` (and ``.png``, :attr:`png`); the ``<figure>`` showing both, linking ``data``."""
         static, links = self.static_figure(fig, stem, alt)
         links += [f'<a href="{escape(d)}">{escape(Path(d).name)}</a>' for d in data]
         return (f'<figure id="fig-{stem}" class="interactive">{self.plot(web, f"plot-{stem}")}'

@@ -17,7 +17,7 @@ def files_section(root: Path) -> str:
     for p in files:
         rel = p.relative_to(root).as_posix()
         rows.append([f'<a href="{escape(rel)}">{escape(rel)}</a>', f"{p.stat().st_size / 1024:,.1f} kB"])
-    return ("<p>Everything in this folder: figures as SVG and PNG, the data behind every figure "
-            "and table as CSV (SI units unless a <code>unit</code> column says otherwise), the "
+    return ("<p>Everything in this folder: figures as SVG (and PNG with <code>--png</code>), the data "
+            "behind every figure and table as CSV (SI units unless a <code>unit</code> column says otherwise), the "
             "resolved machine as TOML.</p>"
             + html_table(["file", "size"], rows, table_id="files-table", raw=True, numeric=(1,)))
