@@ -142,10 +142,13 @@ class Body:
 
     def point_jacobian(self, point: Sequence[float]) -> np.ndarray:
         """3 x ndof matrix mapping the body's DOFs to the displacement of ``point``."""
-        arm = np.asarray(point, float) - np.asarray(self.position)
-        cols = [np.asarray(d.direction) if d.kind == "translation" else np.cross(d.direction, arm)
-                for d in self.dofs]
-        return np.array(cols).T.reshape(3, len(self.dofs))
+        rx, ry, rz = (float(p) - float(c) for p, c in zip(point, self.position, strict=True))
+        cols = []
+        for d in self.dofs:
+            x, y, z = (float(v) for v in d.direction)
+            # direction x arm, written out: the floats np.cross gives, without its per-call overhead
+            cols.append((x, y, z) if d.kind == "translation" else (y * rz - z * ry, z * rx - x * rz, x * ry - y * rx))
+        return np.array(cols, float).T.reshape(3, len(self.dofs))
 
     def rotation_jacobian(self) -> np.ndarray:
         """3 x ndof matrix mapping the body's DOFs to its small rotation vector."""

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from tbmdyn.analysis.figures.common import decimate, grid_shape
+from tbmdyn.analysis.figures.common import decimate, grid_shape, span_lines
 from tbmdyn.analysis.figures.panels import body_panels
 from tbmdyn.model.labels import body_of
 from tbmdyn.style import CYCLE, GREY, styled
@@ -83,13 +83,10 @@ def plot_body_spectra(spectra: pd.DataFrame, natural_hz: Sequence[float], mesh_h
                 peak = max(peak, float(np.nanmax(y)))
         if peak > 0:
             ax.set_ylim(peak * 1e-10, peak * 3)
-        for fn in natural_hz:
-            if 0 < fn <= f_max:
-                ax.axvline(fn, color=GREY, lw=0.6, alpha=0.7)
-        h = 1
-        while mesh_hz and h * mesh_hz <= f_max:
-            ax.axvline(h * mesh_hz, color="black", lw=0.7, ls=":")
-            h += 1
+        span_lines(ax, [fn for fn in natural_hz if 0 < fn <= f_max], color=GREY, lw=0.6, alpha=0.7)
+        if mesh_hz:
+            harmonics = mesh_hz * np.arange(1, int(f_max / mesh_hz) + 2)
+            span_lines(ax, harmonics[harmonics <= f_max], color="black", lw=0.7, ls=":")
         names = ", ".join(p.dofs[:6]) + (" …" if len(p.dofs) > 6 else "")
         ax.set_title(f"{p.title} ({p.unit}²/Hz): {names}", loc="left", fontsize=8)
         ax.set_ylabel(f"{p.unit}²/Hz")

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
+from tbmdyn.analysis.figures.common import span_lines
 from tbmdyn.style import CYCLE, OKABE_ITO, styled
 
 if TYPE_CHECKING:
@@ -41,8 +42,8 @@ def plot_campbell(campbell: CampbellResult, f_max: float | None = None) -> Figur
                label=f"operating band (±{m:.0%})")
     shown = [(i, f) for i, f in enumerate(freqs) if not rigid[i] and f <= f_max]
     clusters: list[list[tuple[int, float]]] = []
+    span_lines(ax, [f for _, f in shown], axis="y", color="#777777", lw=0.7, zorder=1)
     for i, f in shown:
-        ax.axhline(f, color="#777777", lw=0.7, zorder=1)
         if clusters and f <= 1.03 * clusters[-1][0][1]:
             clusters[-1].append((i, f))
         else:

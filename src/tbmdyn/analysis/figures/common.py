@@ -1,12 +1,15 @@
-"""What the analysis figures share: panel grids and peak-preserving decimation of long traces."""
+"""What the analysis figures share: panel grids, reference lines across an axes and
+peak-preserving decimation of long traces."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
 
-__all__ = ["MAX_PLOT_POINTS", "decimate", "grid_shape"]
+__all__ = ["MAX_PLOT_POINTS", "decimate", "grid_shape", "span_lines"]
 
 MAX_PLOT_POINTS = 4000
 """Time series are reduced to at most this many points per trace (min/max per bucket, so peaks
@@ -17,6 +20,33 @@ def grid_shape(n: int, ncols: int) -> tuple[int, int]:
     """Rows and columns of a grid of ``n`` panels at most ``ncols`` wide."""
     ncols = max(1, min(ncols, n))
     return math.ceil(n / ncols), ncols
+
+
+def span_lines(ax: Axes, positions, axis: str = "x", **style) -> LineCollection | None:
+    """Lines across the whole of ``ax`` at each of ``positions`` (data units): vertical for
+    ``axis="x"`` (as :meth:`~matplotlib.axes.Axes.axvline` draws them), horizontal for ``"y"``.
+
+    One :class:`~matplotlib.collections.LineCollection` instead of one line artist per position:
+    the same lines, and the same data limits along ``axis`` (the other axis untouched), at a
+    fraction of the cost of drawing tens of separate artists. ``style``: collection properties
+    (``color``, ``lw``, ``ls``, ``alpha``, ``zorder``...). None when ``positions`` is empty.
+    """
+    values = np.asarray(positions, float).ravel()
+    if values.size == 0:
+        return None
+    span = np.array([0.0, 1.0])
+    if axis == "x":
+        segments = np.stack([np.column_stack([np.full(2, v), span]) for v in values])
+        transform = ax.get_xaxis_transform()
+    else:
+        segments = np.stack([np.column_stack([span, np.full(2, v)]) for v in values])
+        transform = ax.get_yaxis_transform()
+    lines = LineCollection(segments, transform=transform, **style)
+    ax.add_collection(lines, autolim=False)
+    ends = np.array([[values.min()] * 2, [values.max()] * 2])
+    ax.update_datalim(ends, updatex=axis == "x", updatey=axis != "x")
+    ax.autoscale_view(scalex=axis == "x", scaley=axis != "x")
+    return lines
 
 
 def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
+from tbmdyn.analysis.figures.common import span_lines
 from tbmdyn.style import CYCLE, OKABE_ITO, styled
 
 if TYPE_CHECKING:
@@ -17,8 +18,7 @@ __all__ = ["plot_bode", "plot_bode_grid", "plot_waterfall"]
 
 
 def _marks(ax, freqs, style: str, color: str) -> None:
-    for f in freqs:
-        ax.axvline(f, ls=style, lw=0.7, color=color, alpha=0.6)
+    span_lines(ax, freqs, ls=style, lw=0.7, color=color, alpha=0.6)
 
 
 @styled
@@ -64,8 +64,7 @@ def plot_waterfall(wf: Waterfall) -> Figure:
         f = wf.frequencies_hz[s]
         ax.vlines(f, speed, speed + 0.9 * step * amp[s] / top, color=OKABE_ITO["blue"], lw=2.0)
         ax.plot(wf.band_hz, [speed, speed], color="0.8", lw=0.5)
-    for fn in wf.natural_frequencies_hz:
-        ax.axvline(fn, ls=":", lw=0.7, color="0.4")
+    span_lines(ax, wf.natural_frequencies_hz, ls=":", lw=0.7, color="0.4")
     for h in range(wf.frequencies_hz.shape[1]):
         ax.plot(wf.frequencies_hz[:, h], speeds, lw=0.5, color=OKABE_ITO["vermillion"], alpha=0.5)
     ax.set_xlim(*wf.band_hz)
