@@ -87,10 +87,12 @@ def test_report_folder_is_complete_and_self_contained(report_dir: Path) -> None:
     assert (report_dir / rpt.REPORT_MARKER).is_file()
     assert (report_dir / "machine.toml").is_file()
     for stem in FIGURES:
-        for ext in ("svg", "png"):
-            path = report_dir / "figures" / f"{stem}.{ext}"
-            assert path.is_file() and path.stat().st_size > 1000, path
+        path = report_dir / "figures" / f"{stem}.svg"
+        assert path.is_file() and path.stat().st_size > 1000, path
         assert f'src="figures/{stem}.svg"' in text
+    # one file per figure unless --png asked for the PNGs too (tests/test_report_speed.py)
+    assert not list((report_dir / "figures").glob("*.png"))
+    assert not re.search(r'"figures/[^"]*\.png"', text)
     for name in ("frequencies", "energy_by_body", "mode_shapes", "gears", "crossings",
                  "campbell_orders", "parameters", "links", "paper_comparison", "loads",
                  "displacement", "spectra", "body_summary", "dof_summary"):

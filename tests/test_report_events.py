@@ -33,9 +33,8 @@ def test_the_events_section_shows_each_run_with_its_summary(tmp_path, runs):
     page = Page(tmp_path)
     text = events_section(page, runs)
     for k, run in enumerate(runs, start=1):
-        for ext in ("svg", "png"):
-            path = tmp_path / "figures" / f"event_{k}.{ext}"
-            assert path.is_file() and path.stat().st_size > 1000, path
+        path = tmp_path / "figures" / f"event_{k}.svg"
+        assert path.is_file() and path.stat().st_size > 1000, path
         assert f'src="figures/event_{k}.svg"' in text and html.escape(run.label) in text
         back = pd.read_csv(tmp_path / "data" / f"event_{k}.csv", index_col=0)
         assert np.allclose(back.to_numpy(), run.to_pandas().to_numpy(), rtol=1e-6, atol=0.0)

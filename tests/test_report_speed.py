@@ -70,3 +70,49 @@ def test_figures_saved_by_children_are_the_serial_files(tmp_path, monkeypatch):
     os.kill(next(iter(jobs._running)), 9)
     jobs.wait()
     assert (parallel / "dead.png").read_bytes() == (serial / "f0.png").read_bytes()
+
+
+def test_a_figure_is_one_svg_unless_png_is_asked_for(tmp_path, monkeypatch):
+    """The default page writes and shows each figure once, as SVG (drawing it again for a PNG was a
+    third of a report's CPU); ``png=True`` (``tbmdyn report --png``) adds the PNG, the bytes
+    :func:`save_figure` writes for it, linked beside the SVG."""
+    import matplotlib as mpl
+
+    monkeypatch.setitem(mpl.rcParams, "svg.hashsalt", "fixed")
+    reference = tmp_path / "reference"
+    reference.mkdir()
+    save_figure(_figure(), reference, "f")
+    for png in (False, True):
+        root = tmp_path / f"png-{png}"
+        root.mkdir()
+        page = Page(root, png=png)
+        shown = page.figure(_figure(), "f", "a caption", "a trace")
+        static, links = page.static_figure(_figure(), "g", "a trace")
+        assert sorted(p.name for p in (root / "figures").iterdir()) == (
+            ["f.png", "f.svg", "g.png", "g.svg"] if png else ["f.svg", "g.svg"])
+        assert (root / "figures" / "f.svg").read_bytes() == (reference / "f.svg").read_bytes()
+        assert 'src="figures/f.svg"' in shown and 'src="figures/g.svg"' in static
+        assert ('href="figures/f.png"' in shown) is png
+        assert any('href="figures/g.png"' in link for link in links) is png
+        if png:
+            assert (root / "figures" / "f.png").read_bytes() == (reference / "f.png").read_bytes()
+
+
+def test_the_png_option_reaches_write_report(tmp_path, monkeypatch):
+    """``tbmdyn report --png`` asks :func:`write_report` for the PNGs; without it, none."""
+    from typer.testing import CliRunner
+
+    import tbmdyn.report
+    from tbmdyn.cli import app
+
+    seen = []
+
+    def recording(machine, out_dir, **options):
+        seen.append(options["png"])
+        raise SystemExit(0)
+
+    monkeypatch.setattr(tbmdyn.report, "write_report", recording)
+    for extra in ((), ("--png",)):
+        result = CliRunner().invoke(app, ["report", "-o", str(tmp_path / "r"), *extra])
+        assert result.exit_code == 0, result.output
+    assert seen == [False, True]

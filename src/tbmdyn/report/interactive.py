@@ -41,6 +41,9 @@ def plotly_script() -> str:
     return text.replace("</script", "<\\/script")
 
 
+_SIX_DIGITS = "{:.6g}".format
+
+
 def _number(v: float) -> str:
     return f"{v:.6g}" if math.isfinite(v) else "null"
 
@@ -57,7 +60,11 @@ def _encode(value: Any, out: list[str]) -> None:
         out.append("}")
     elif isinstance(value, np.ndarray) and value.dtype.kind in "fiub":
         if value.ndim == 1:
-            out.append("[" + ",".join(_number(v) for v in value.astype(float).tolist()) + "]")
+            values = value.astype(float)
+            if np.isfinite(values).all():  # the common case: one C-level map, no call per number
+                out.append("[" + ",".join(map(_SIX_DIGITS, values.tolist())) + "]")
+            else:
+                out.append("[" + ",".join(_number(v) for v in values.tolist()) + "]")
         else:
             _encode(list(value), out)
     elif isinstance(value, list | tuple | np.ndarray):
