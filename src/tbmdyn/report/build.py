@@ -385,7 +385,7 @@ def write_compare_report(comparison, out_dir: str | Path, *, calibration=None,
     target = check_target(out_dir)
     staging = staging_dir(target)
     try:
-        page = Page(staging)
+        page = Page(staging, png=True)  # three figures: both formats, as before
         html_text = measured_section(page, comparison, calibration)
         (staging / REPORT_MARKER).write_text(json.dumps({"tbmdyn": __version__, "compare": True}) + "\n",
                                              encoding="utf-8")
