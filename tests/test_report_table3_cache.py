@@ -133,3 +133,34 @@ def test_the_report_says_where_its_fit_came_from(counted, machine, tmp_path):
 
         assert part(first) == part(second)
     assert len(counted) == 1
+
+
+def test_the_frequency_sensitivity_is_kept_to_the_last_bit(monkeypatch, tmp_path, machine):
+    """The sensitivities behind the reasons of "Against the paper" (57 modal analyses) are computed
+    once per machine and code, read back as the same doubles (NaN included), and computed again
+    for another machine or a kept table of another shape."""
+    from tbmdyn.analysis.sensitivity import FREQUENCY_PARAMETERS
+
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    rng = np.random.default_rng(3)
+    calls = []
+
+    def stand_in(m):  # the real table is checked in tests/test_paper_reasons.py; here its keeping
+        calls.append(m)
+        values = rng.standard_normal((64, len(FREQUENCY_PARAMETERS))) * 10.0 ** rng.integers(-12, 2)
+        values[0, 0] = np.nan
+        return pd.DataFrame(values, index=pd.RangeIndex(1, 65, name="mode"), columns=list(FREQUENCY_PARAMETERS))
+
+    monkeypatch.setattr(tc, "parameter_sensitivity", stand_in)
+    first = tc.cached_sensitivity(machine, 64)
+    again = tc.cached_sensitivity(machine, 64)
+    assert len(calls) == 1
+    pd.testing.assert_frame_equal(first, again, check_exact=True)
+    assert np.array_equal(first.to_numpy(), again.to_numpy(), equal_nan=True)
+    assert list(tmp_path.glob("sensitivity-*.json")) == [tmp_path / f"sensitivity-{tc.fit_key(machine)}.json"]
+    tc.cached_sensitivity(machine, 63)  # another shape: computed again
+    other = machine.model_copy(deep=True)
+    other.ring.mass *= 1.01
+    tc.cached_sensitivity(other, 64)  # another machine: another file
+    assert len(calls) == 3
+    assert len(list(tmp_path.glob("sensitivity-*.json"))) == 2

@@ -125,17 +125,19 @@ def frequency_reasons(report: ModalReport, top: int = 2) -> list[dict]:
     motors, pinions and ring gear; other: the rest), never one mode for two rows, by the smallest
     total ``|ln(f / f_paper)|``. The reason names the kinds of link holding most of the mode's
     strain energy and the parameters with the largest ``|d ln f / d ln p|`` (central differences,
-    modes followed by MAC). Each dict: quantity, paper, ours, ok, reason, mode (0-based),
-    links (Series of shares), sensitivity (Series of d ln f / d ln p).
+    modes followed by MAC; kept between reports like the Table 3 fit,
+    :func:`~tbmdyn.report.table3_cache.cached_sensitivity`). Each dict: quantity, paper, ours, ok,
+    reason, mode (0-based), links (Series of shares), sensitivity (Series of d ln f / d ln p).
     """
-    from tbmdyn.analysis.sensitivity import pair_rows, parameter_sensitivity, strain_energy_shares
+    from tbmdyn.analysis.sensitivity import pair_rows, strain_energy_shares
+    from tbmdyn.report.table3_cache import cached_sensitivity
 
     modes, tbm = report.modes, report.tbm
     freqs = modes.frequencies_hz
     targets = list(zip(PAPER_FREQUENCIES_HZ, PAPER_FREQUENCY_KINDS, strict=True))
     paired = pair_rows(modes, targets)
     shares = strain_energy_shares(modes, tbm.matrices)
-    sens = parameter_sensitivity(tbm.machine)
+    sens = cached_sensitivity(tbm.machine, len(freqs))
     out = []
     for (f_paper, kind), k in zip(targets, paired, strict=True):
         what = "gears and ring (low)" if kind == "gears" else "other modes"

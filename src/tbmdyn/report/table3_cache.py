@@ -12,7 +12,9 @@ in the cache folder (``$TBMDYN_CACHE_DIR``, default ``$XDG_CACHE_HOME/tbmdyn`` o
   sensitivity, the modal analysis, the model's assembly) and the versions of tbmdyn, numpy and
   scipy,
 
-so a changed machine or a changed fit is computed afresh. A file that cannot be read, or that does
+so a changed machine or a changed fit is computed afresh. :func:`cached_sensitivity` keeps the
+frequency sensitivities of the section's reasons (another 57 modal analyses) the same way, under
+the same hash. A file that cannot be read, or that does
 not hold a fit of the same shape, is ignored and replaced; a cache folder that cannot be written
 only costs the time. The report says whether its fit was computed in this run or read back.
 """
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from tbmdyn import __version__
 from tbmdyn.analysis import calibrate as calibrate_module
@@ -35,14 +38,15 @@ from tbmdyn.analysis import modal as modal_module
 from tbmdyn.analysis import sensitivity as sensitivity_module
 from tbmdyn.analysis.calibrate import Calibration
 from tbmdyn.analysis.newmark.decimate import CACHE_ENV
+from tbmdyn.analysis.sensitivity import FREQUENCY_PARAMETERS, parameter_sensitivity
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model import system as system_module
 from tbmdyn.model import tbm as tbm_module
 from tbmdyn.studies import table3_fit as fit_module
 from tbmdyn.studies.table3_fit import ASSUMED_RANGES, PAPER_RANGES, Table3Fit, fit_table3
 
-__all__ = ["KEY_MODULES", "CachedFit", "cache_root", "cached_table3_fit", "fit_document", "fit_from_document",
-           "fit_key"]
+__all__ = ["KEY_MODULES", "CachedFit", "cache_root", "cached_sensitivity", "cached_table3_fit", "fit_document",
+           "fit_from_document", "fit_key"]
 
 FORMAT = 1
 """Version of the cache file's layout."""
@@ -122,6 +126,48 @@ def fit_from_document(doc: dict, machine: Machine) -> Table3Fit | None:
                      paper_bounds=tuple(r.bound(machine) for r in PAPER_RANGES), start_hz=start_hz)
 
 
+def _read(path: Path) -> dict | None:
+    """The JSON object in ``path``; None when it is missing or unreadable."""
+    if not path.is_file():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def cached_sensitivity(machine: Machine, n_modes: int) -> pd.DataFrame:
+    """:func:`~tbmdyn.analysis.sensitivity.parameter_sensitivity` of ``machine`` (its default
+    parameters and step), read from the cache folder when an earlier run kept it for the same
+    machine and code (the hash of :func:`fit_key`; file ``sensitivity-HASH.json``).
+
+    Parameters
+    ----------
+    machine : Machine
+        The machine.
+    n_modes : int
+        Its number of modes (a kept table of another shape is computed again).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``d ln f_k / d ln p``, rows the modes from 1, columns the parameters: the same doubles as
+        computing it (JSON keeps every float exactly).
+    """
+    path = cache_root() / f"sensitivity-{fit_key(machine)}.json"
+    doc = _read(path)
+    if doc is not None and doc.get("format") == FORMAT and doc.get("parameters") == list(FREQUENCY_PARAMETERS):
+        with contextlib.suppress(TypeError, ValueError):
+            values = np.asarray(doc["values"], float)
+            if values.shape == (n_modes, len(FREQUENCY_PARAMETERS)):
+                return pd.DataFrame(values, index=pd.RangeIndex(1, n_modes + 1, name="mode"),
+                                    columns=list(FREQUENCY_PARAMETERS))
+    table = parameter_sensitivity(machine)
+    _keep(path, {"format": FORMAT, "parameters": list(table.columns), "values": table.to_numpy().tolist()})
+    return table
+
+
 def _keep(path: Path, doc: dict) -> None:
     tmp = None
     try:
@@ -167,14 +213,10 @@ def cached_table3_fit(machine: Machine) -> CachedFit:
     (True, True)
     """
     path = cache_root() / f"table3-{fit_key(machine)}.json"
-    if path.is_file():
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            doc = None
-        fit = fit_from_document(doc, machine) if isinstance(doc, dict) else None
-        if fit is not None:
-            return CachedFit(fit, True, path)
+    doc = _read(path)
+    fit = fit_from_document(doc, machine) if doc is not None else None
+    if fit is not None:
+        return CachedFit(fit, True, path)
     fit = fit_table3(machine)
     _keep(path, fit_document(fit))
     return CachedFit(fit, False, path)
