@@ -67,7 +67,7 @@ def _bound() -> dict[str, float]:
     from tbmdyn import api
     from tbmdyn.report.sections.loads import REPORT_LINKS
 
-    imports = min(_measure([sys.executable, "-c", "import tbmdyn.cli, tbmdyn.report"])[0] for _ in range(2))
+    imports, import_cpu = min(_measure([sys.executable, "-c", "import tbmdyn.cli, tbmdyn.report"]) for _ in range(2))
     machine = api.load_machine(None)
     api.simulate(api.build(machine), duration=0.2, save_links=list(REPORT_LINKS))  # kernels loaded
     modal = simulate = float("inf")
@@ -78,7 +78,7 @@ def _bound() -> dict[str, float]:
         t = time.perf_counter()
         api.simulate(report.tbm, duration=machine.solver.duration, save_links=list(REPORT_LINKS))
         simulate = min(simulate, time.perf_counter() - t)
-    return {"imports": imports, "modal": modal, "simulate": simulate}
+    return {"imports": imports, "modal": modal, "simulate": simulate, "import_cpu": import_cpu}
 
 
 def _children_cpu() -> float:
@@ -140,11 +140,16 @@ def run() -> list[dict]:
         rows.append({"metric": "tbmdyn report: CPU (user + system, with its figure children)", "value": cpu,
                      "unit": "s CPU", "note": f"of the same run; over 2 cores at the least {cpu / 2:.1f} s wall"})
         bound = _bound()
+        import_cpu = bound.pop("import_cpu")
         total = sum(bound.values())
         rows.append({"metric": "bound: imports + api.modal + api.simulate (10 s), one process", "value": total,
                      "unit": "s", "note": ", ".join(f"{k} {v:.2f} s" for k, v in bound.items())})
         rows.append({"metric": "tbmdyn report / its bound", "value": wall / total, "unit": "x",
                      "note": "the same run"})
+        idle = import_cpu + (cpu - import_cpu) / 2
+        rows.append({"metric": "tbmdyn report on two idle cores, from its CPU", "value": idle, "unit": "s",
+                     "note": f"the imports ({import_cpu:.2f} s CPU, one core) + the rest of the CPU over 2 cores: "
+                             "the wall time if both cores were the report's alone and always busy"})
         rows.append({"metric": "report folder size", "value": _size_mb(out), "unit": "MB",
                      "note": f"{n_files} files (figures SVG, CSV data, index.html)"})
         rows.append({"metric": "index.html size", "value": (out / "index.html").stat().st_size / 1e3,
