@@ -9,10 +9,17 @@ parent; once it waits (:meth:`FigureJobs.wait`), ``workers`` children run (the c
 may use, at most 4). On two cores this overlaps the sections' computing with one child and ends
 with two. A child that fails is redone in the parent, so the files are the same as a serial
 run's. Without ``os.fork`` (or with one core) figures are saved in place.
+
+The parent's objects are frozen out of the garbage collector's sight for each fork
+(:func:`gc.freeze`, undone right after) and a child collects nothing (it lives for one figure):
+a collection in the child would walk, and copy page by page, the parent's whole heap. Measured on
+the default report, alternating in one process: figure children 9.5-9.8 s of CPU against
+10.3-10.5 s without, the parent 4.1-4.3 s against 5.2 s.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -56,14 +63,17 @@ class FigureJobs:
     def _launch(self, limit: int) -> None:
         while self._pending and len(self._running) < limit:
             job = self._pending.pop(0)
+            gc.freeze()  # the parent's objects out of the collector's sight: the child never scans them
             pid = os.fork()
             if pid == 0:  # the child: write the files and leave without running the parent's cleanup
                 code = 1
                 try:
+                    gc.disable()  # short-lived: its cycles go with it (no collection touching the parent's pages)
                     save_figure(*job)
                     code = 0
                 finally:
                     os._exit(code)
+            gc.unfreeze()
             self._running[pid] = job
 
     def _finished(self, pid: int, status: int) -> None:
