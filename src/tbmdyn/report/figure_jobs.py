@@ -1,4 +1,4 @@
-"""Saving the report's figures in parallel: each figure's SVG and PNG written by a forked child.
+"""Saving the report's figures in parallel: each figure's files (SVG; PNG on request) written by a forked child.
 
 Drawing a figure's files (matplotlib's layout, text and rasterisation: most of a report's time)
 needs nothing from the rest of the report, so :class:`FigureJobs` forks a child per figure that
@@ -9,11 +9,19 @@ parent; once it waits (:meth:`FigureJobs.wait`), ``workers`` children run (the c
 may use, at most 4). On two cores this overlaps the sections' computing with one child and ends
 with two. A child that fails is redone in the parent, so the files are the same as a serial
 run's. Without ``os.fork`` (or with one core) figures are saved in place.
+
+The parent's objects are frozen out of the garbage collector's sight for each fork
+(:func:`gc.freeze`, undone right after) and a child collects nothing (it lives for one figure):
+a collection in the child would walk, and copy page by page, the parent's whole heap. Measured on
+the default report, alternating in one process: figure children 9.5-9.8 s of CPU against
+10.3-10.5 s without, the parent 4.1-4.3 s against 5.2 s.
 """
 
 from __future__ import annotations
 
+import gc
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from matplotlib.figure import Figure
@@ -21,6 +29,9 @@ from matplotlib.figure import Figure
 from tbmdyn.style import save_figure
 
 __all__ = ["FigureJobs", "usable_cores"]
+
+_Job = tuple[Figure, Path, str, tuple[str, ...]]
+"""A figure, its folder, its file stem and its formats."""
 
 
 def usable_cores() -> int:
@@ -33,39 +44,42 @@ class FigureJobs:
 
     def __init__(self, workers: int | None = None):
         self.workers = max(1, min(4, usable_cores() if workers is None else workers))
-        self._running: dict[int, tuple[Figure, Path, str]] = {}
-        self._pending: list[tuple[Figure, Path, str]] = []
+        self._running: dict[int, _Job] = {}
+        self._pending: list[_Job] = []
 
     @property
     def parallel(self) -> bool:
         return self.workers > 1 and hasattr(os, "fork")
 
-    def save(self, fig: Figure, directory: Path, stem: str) -> None:
-        """Write ``directory/stem.svg`` and ``.png`` now, or in a child (done by :meth:`wait`)."""
+    def save(self, fig: Figure, directory: Path, stem: str, formats: Sequence[str] = ("svg", "png")) -> None:
+        """Write ``directory/stem.FMT`` for each of ``formats`` now, or in a child (done by :meth:`wait`)."""
         if not self.parallel:
-            save_figure(fig, directory, stem)
+            save_figure(fig, directory, stem, formats)
             return
-        self._pending.append((fig, directory, stem))
+        self._pending.append((fig, directory, stem, tuple(formats)))
         self._collect_finished()
         self._launch(self.workers - 1)  # the parent keeps one core while it computes
 
     def _launch(self, limit: int) -> None:
         while self._pending and len(self._running) < limit:
-            fig, directory, stem = self._pending.pop(0)
+            job = self._pending.pop(0)
+            gc.freeze()  # the parent's objects out of the collector's sight: the child never scans them
             pid = os.fork()
             if pid == 0:  # the child: write the files and leave without running the parent's cleanup
                 code = 1
                 try:
-                    save_figure(fig, directory, stem)
+                    gc.disable()  # short-lived: its cycles go with it (no collection touching the parent's pages)
+                    save_figure(*job)
                     code = 0
                 finally:
                     os._exit(code)
-            self._running[pid] = (fig, directory, stem)
+            gc.unfreeze()
+            self._running[pid] = job
 
     def _finished(self, pid: int, status: int) -> None:
-        fig, directory, stem = self._running.pop(pid)
+        job = self._running.pop(pid)
         if os.waitstatus_to_exitcode(status) != 0:  # failed or killed: draw it here
-            save_figure(fig, directory, stem)
+            save_figure(*job)
 
     def _collect_finished(self) -> None:
         for pid in list(self._running):
