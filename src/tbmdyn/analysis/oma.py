@@ -30,6 +30,11 @@ with :mod:`strid`, a stabilisation diagram and an automatic choice of the physic
 6. With ``refine_close``, each run of modes whose half-power bands overlap is refined by a local
    fit of the channels' spectral matrix (:func:`tbmdyn.analysis.oma_refine.refine_poles`).
    ``noise_levels`` scales each channel by its noise instead of its in-band standard deviation.
+7. With ``close_modes`` windows, the modes inside each window are the poles of the
+   maximum-likelihood fit of the channels' spectral matrix there
+   (:func:`tbmdyn.analysis.oma_close.fit_close_modes`: Whittle likelihood, rank-one modal
+   terms, the order chosen by BIC), started from SSI's poles in the window if any; such a mode
+   has ``poles = 0`` (it is not a group of the stabilisation diagram).
 """
 
 from __future__ import annotations
@@ -71,6 +76,12 @@ class OMASettings:
     refine_close: bool = False
     """Refine clusters of modes whose half-power bands overlap by the local fit of the spectral
     matrix (:func:`tbmdyn.analysis.oma_refine.refine_poles`; tens of seconds per cluster)."""
+    close_modes: tuple[tuple[float, float], ...] = ()
+    """Windows (Hz) whose modes come from the maximum-likelihood fit of the spectral matrix
+    (:func:`tbmdyn.analysis.oma_close.fit_close_modes`) instead of SSI: a window about closely
+    spaced modes, a few half-power bandwidths wide."""
+    close_max_modes: int = 2
+    """Largest number of poles fitted in each ``close_modes`` window (the order is chosen by BIC)."""
 
     def check(self) -> OMASettings:
         lo, hi = self.band_hz
@@ -78,6 +89,12 @@ class OMASettings:
             raise InputError(f"the band must be LOW:HIGH Hz with 0 <= LOW < HIGH, got {lo:g}:{hi:g}", key="band")
         if not (2 <= self.min_order <= self.max_order):
             raise InputError("needs 2 <= min_order <= max_order", key="max_order")
+        for a, b in self.close_modes:
+            if not (lo <= a < b <= hi):
+                raise InputError(f"a close-mode window must be LOW:HIGH Hz inside the band {lo:g}:{hi:g}, "
+                                 f"got {a:g}:{b:g}", key="close-modes")
+        if self.close_max_modes < 1:
+            raise InputError(f"close_max_modes must be >= 1, got {self.close_max_modes}", key="close-modes")
         return self
 
 
@@ -236,6 +253,24 @@ def _refine_clusters(modes: list[IdentifiedMode], y: np.ndarray, fs: float, scal
     return out
 
 
+def _close_mode_windows(modes: list[IdentifiedMode], harm: list[IdentifiedMode], y: np.ndarray, fs: float,
+                        scale: np.ndarray, s: OMASettings) -> tuple[list[IdentifiedMode], list[IdentifiedMode]]:
+    """SSI's modes inside each ``s.close_modes`` window replaced by the maximum-likelihood fit's."""
+    from tbmdyn.analysis.oma_close import fit_close_modes
+
+    for lo, hi in s.close_modes:
+        inside = [m for m in modes if lo <= m.frequency_hz <= hi]
+        modes = [m for m in modes if not lo <= m.frequency_hz <= hi]
+        fit = fit_close_modes(y, fs, (lo, hi), max_modes=s.close_max_modes,
+                              start=[(m.frequency_hz, m.damping_ratio) for m in inside])
+        for p in fit.poles:
+            shape = p.shape * scale
+            mode = IdentifiedMode(p.frequency_hz, p.damping_ratio, shape / shape[np.argmax(np.abs(shape))], 0, 0.0,
+                                  "unexplained periodic line" if p.damping_ratio < s.line_damping else None)
+            (modes if mode.harmonic is None else harm).append(mode)
+    return modes, harm
+
+
 def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str], *,
              settings: OMASettings | None = None, harmonics: Sequence[Harmonic] = (),
              noise_levels: Sequence[float] | None = None) -> Identification:
@@ -333,6 +368,8 @@ def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str],
         (modes if name is None else harm).append(mode)
     if s.refine_close:
         modes = _refine_clusters(sorted(modes, key=lambda m: m.frequency_hz), y, fs_id, scale)
+    if s.close_modes:
+        modes, harm = _close_mode_windows(modes, harm, y, fs_id, scale, s)
     from scipy import signal
 
     fpsd, pxx = signal.welch(y, fs_id, nperseg=min(len(y), 2048), axis=0)
