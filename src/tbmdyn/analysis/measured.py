@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from tbmdyn.analysis.compare import ModeComparison, compare_modes, harmonics_of, model_modes
+from tbmdyn.analysis.observability import Observability, observability
 from tbmdyn.analysis.oma import Identification, OMASettings, identify
 from tbmdyn.errors import InputError
 from tbmdyn.measurement.records import Record, check_band
@@ -34,7 +35,7 @@ class MeasuredComparison:
     >>> import dataclasses
     >>> from tbmdyn.analysis.measured import MeasuredComparison
     >>> [f.name for f in dataclasses.fields(MeasuredComparison)]
-    ['record', 'identification', 'comparison', 'spectra', 'simulated_spectra', 'segment']
+    ['record', 'identification', 'comparison', 'spectra', 'simulated_spectra', 'segment', 'observability']
     """
 
     record: Record
@@ -44,6 +45,8 @@ class MeasuredComparison:
     """Welch PSD of each motion channel (SI units squared per Hz), index frequency in Hz."""
     simulated_spectra: pd.DataFrame | None
     segment: slice
+    observability: Observability | None = None
+    """The Cramér-Rao rule behind ``not observable`` (None: the shape-amplitude rule was used)."""
 
     def units(self) -> list[str]:
         """The SI unit of each motion channel, in column order."""
@@ -60,7 +63,8 @@ def _psd(values: np.ndarray, fs: float, channels: tuple[str, ...], band: tuple[f
 
 def compare_measurement(tbm: TBMModel, record: Record, *, band_hz: tuple[float, float] = (2.0, 100.0),
                         settings: OMASettings | None = None, simulate_seconds: float = 0.0, seed: int = 1,
-                        frequency_window: float = 0.15) -> MeasuredComparison:
+                        frequency_window: float = 0.15, noise: float | None = 0.05,
+                        load_seconds: float = 120.0) -> MeasuredComparison:
     """Identify ``record``'s modes and put them beside ``tbm``'s at the sensors.
 
     Parameters
@@ -79,6 +83,12 @@ def compare_measurement(tbm: TBMModel, record: Record, *, band_hz: tuple[float, 
         Seed of the simulation's loads.
     frequency_window : float
         Largest relative frequency difference of a pair (the model may be off before updating).
+    noise : float or None
+        The sensors' noise as a fraction of each channel's RMS, for the Cramér-Rao rule of
+        ``not observable`` (:func:`tbmdyn.analysis.observability.observability`, on the model and
+        the record's length, rate and channel RMS); None: the shape-amplitude rule instead.
+    load_seconds : float
+        Seconds of the load model behind the rule's load spectrum.
 
     Returns
     -------
@@ -119,7 +129,14 @@ def compare_measurement(tbm: TBMModel, record: Record, *, band_hz: tuple[float, 
     fs = record.sample_rate
     s = OMASettings(**{**(settings or OMASettings()).__dict__, "band_hz": tuple(band_hz)})
     ident = identify(values, fs, motion.channels, settings=s, harmonics=harmonics_of(tbm.machine, band_hz))
-    comparison = compare_modes(ident, model, frequency_window=frequency_window)
+    obs = None
+    if noise is not None:
+        if not (0 <= noise < 1):
+            raise InputError(f"the noise must be a fraction of the RMS in [0, 1), got {noise:g}", key="noise")
+        rms = values.std(axis=0) / np.sqrt(1.0 + noise**2)  # the signal's RMS: the noise adds in quadrature
+        obs = observability(tbm, motion, duration_s=len(values) / fs, sample_rate_hz=fs, channel_rms=rms,
+                            noise=noise, band_hz=band_hz, load_seconds=load_seconds)
+    comparison = compare_modes(ident, model, frequency_window=frequency_window, observability=obs)
     spectra = _psd(values, fs, motion.channels, band_hz)
     simulated = None
     if simulate_seconds > 0:
@@ -130,4 +147,4 @@ def compare_measurement(tbm: TBMModel, record: Record, *, band_hz: tuple[float, 
         simulated = _psd(sim.values, fs, motion.channels, band_hz)
         simulated = simulated.reindex(spectra.index, method="nearest")
     return MeasuredComparison(record=record, identification=ident, comparison=comparison, spectra=spectra,
-                              simulated_spectra=simulated, segment=seg)
+                              simulated_spectra=simulated, segment=seg, observability=obs)

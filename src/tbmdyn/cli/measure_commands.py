@@ -26,17 +26,46 @@ def parse_band(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def measured_comparison(config, set_, measured: Path, sensors: Path, band: str, simulate_seconds: float = 0.0):
+def parse_windows(text: str | None) -> tuple[tuple[float, float], ...]:
+    """``LOW:HIGH[,LOW:HIGH...]`` in Hz (None or empty: none)."""
+    if not text:
+        return ()
+    out = []
+    for part in text.split(","):
+        try:
+            lo, hi = (float(v) for v in part.split(":"))
+        except ValueError:
+            raise InputError(f"expected LOW:HIGH[,LOW:HIGH...] in Hz, got {text!r}", key="--close-modes") from None
+        out.append((lo, hi))
+    return tuple(out)
+
+
+def check_noise(noise: float | None) -> float | None:
+    """The sensor noise fraction of ``--noise`` (None: the shape-amplitude rule)."""
+    if noise is not None and not (0 <= noise < 1):
+        raise InputError(f"must be a fraction of each channel's RMS in [0, 1), got {noise:g}", key="--noise")
+    return noise
+
+
+def measured_comparison(config, set_, measured: Path, sensors: Path, band: str, simulate_seconds: float = 0.0, *,
+                        refine_close: bool = False, close_modes: str | None = None, noise: float | None = None):
     """Machine, record and :class:`~tbmdyn.analysis.measured.MeasuredComparison` of the options."""
     from tbmdyn import api
     from tbmdyn.analysis.measured import compare_measurement
+    from tbmdyn.analysis.oma import OMASettings
     from tbmdyn.measurement import load_sensors, read_record
 
+    windows = parse_windows(close_modes)
+    noise = check_noise(noise)
+    band_hz = parse_band(band)
+    OMASettings(band_hz=band_hz, close_modes=windows).check()  # a window outside the band: one line, first
     machine = machine_from_options(config, set_)
     sensor_set = load_sensors(sensors)
     record = read_record(measured, sensor_set)
     tbm = api.build(machine)
-    return machine, compare_measurement(tbm, record, band_hz=parse_band(band), simulate_seconds=simulate_seconds)
+    settings = OMASettings(refine_close=refine_close, close_modes=windows)
+    return machine, compare_measurement(tbm, record, band_hz=band_hz, settings=settings,
+                                        simulate_seconds=simulate_seconds, noise=noise)
 
 
 @app.command()
@@ -47,6 +76,13 @@ def compare(measured: MeasuredOpt, sensors: SensorsOpt,
             band: BandOpt = "2:100",
             simulate: Annotated[float, typer.Option(help="seconds of simulation sampled like the sensors for "
                                                     "the spectra overlay (0: none)")] = 20.0,
+            noise: Annotated[float, typer.Option("--noise", help="sensor noise as a fraction of each channel's "
+                                                 "RMS, for the Cramér-Rao rule of 'not observable'")] = 0.05,
+            refine_close: Annotated[bool, typer.Option("--refine-close", help="refine SSI's clusters of "
+                                                       "overlapping modes by the local spectral fit")] = False,
+            close_modes: Annotated[str | None, typer.Option("--close-modes", help="windows LOW:HIGH[,LOW:HIGH] Hz "
+                                                            "whose modes come from the maximum-likelihood "
+                                                            "spectral fit instead of SSI")] = None,
             config: ConfigOpt = None, set_: SetOpt = None, as_json: JsonOpt = False) -> None:
     """Identify the modes of a measured record (SSI-cov) and pair them with the model's by MAC."""
     if not (simulate >= 0):
@@ -55,7 +91,8 @@ def compare(measured: MeasuredOpt, sensors: SensorsOpt,
         from tbmdyn.report.staging import check_target
 
         check_target(output)
-    machine, mc = measured_comparison(config, set_, measured, sensors, band, simulate)
+    machine, mc = measured_comparison(config, set_, measured, sensors, band, simulate, refine_close=refine_close,
+                                      close_modes=close_modes, noise=noise)
     table = mc.comparison.to_pandas()
     if output is not None:
         from tbmdyn.report.build import write_compare_report
@@ -65,7 +102,9 @@ def compare(measured: MeasuredOpt, sensors: SensorsOpt,
         doc = {"record": str(measured), "sample_rate_hz": mc.record.sample_rate, "findings": mc.record.findings,
                "identified": mc.identification.to_pandas().to_dict(orient="records"),
                "pairs": table.to_dict(orient="records"),
-               "mac": mc.comparison.mac.tolist()}
+               "mac": mc.comparison.mac.tolist(),
+               "observability": None if mc.observability is None
+               else mc.observability.to_pandas().to_dict(orient="records")}
         sys.stdout.write(dumps(doc) + "\n")
     else:
         from rich.table import Table

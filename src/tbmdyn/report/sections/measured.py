@@ -53,10 +53,27 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
          for r in table.itertuples()],
         table_id="model-vs-measured", caption="Model modes in the band and the identified mode paired by MAC",
         numeric=(1, 2, 3, 4, 5, 6, 7, 8)))
+    if mc.observability is not None:
+        o = mc.observability
+        seen = (f"<em>not observable</em>, no unbiased estimate from a record of this length with these "
+                f"sensors and {o.noise:.0%} noise can pin its frequency within {o.tolerance:.0%} "
+                f"({o.confidence:g}&nbsp;&sigma; Cram&eacute;r-Rao bound, table below); ")
+    else:
+        seen = "<em>not observable</em>, no channel's value of its shape reaches 5 % of the largest; "
     parts.append("<p>Status: <em>not excited</em>, the group has no motion where the cutting loads act, so "
-                 "no operating record holds it; <em>not observable</em>, the sensors do not see it; "
+                 "no operating record holds it; " + seen +
                  "<em>not separable</em>, its shape at the sensors lies (MAC &ge; 0.9) in the span of the "
                  "overlapping excited groups'; <em>missed</em>, none of these and still not identified.</p>")
+    if mc.observability is not None:
+        obs = mc.observability.to_pandas()
+        obs_csv = page.csv(obs, "observability", index=False)
+        parts.append(html_table(["model mode", "model f (Hz)", "excited", "σ_f / f (Cramér-Rao)", "SNR", "observable"],
+                                [[r.model_mode, f"{r.model_hz:.3f}", "yes" if r.excited else "no",
+                                  _num(r.crb, ".3%"), _num(r.snr, ".3g"), "yes" if r.observable else "no"]
+                                 for r in obs.itertuples()],
+                                table_id="observability", caption="What the record can show: the relative "
+                                "1-σ Cramér-Rao bound of each model group's frequency", numeric=(1, 3, 4)))
+        parts.append(f'<p>Data: <a href="{escape(obs_csv)}">{escape(obs_csv)}</a> (docs/model.md §17).</p>')
     mac_csv = page.csv(pd.DataFrame(cmp_.mac), "mac_matrix")
     parts.append(page.figure(cmp_.plot(), "mac_matrix", "MAC of identified modes with the model's mode groups "
                              "(a repeated frequency counts as one group: the share of the shape in its span).",
