@@ -198,6 +198,66 @@ class _Problem:
         return S + np.einsum("q,qkab->kab", e, self.background)
 
 
+def _modal_matrices(n: int, m: int, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Hermitian ``Q`` (2n, 2n) and the cross-term vectors ``u`` (m, n) of the coefficients of
+    :meth:`_Problem.mode_basis`, in its order."""
+    na = 2 * n
+    Q = np.zeros((na, na), complex)
+    k = 0
+    for a in range(na):
+        for b in range(a, na):
+            if a == b:
+                Q[a, a] = coef[k]
+                k += 1
+            else:
+                Q[a, b] = coef[k] + 1j * coef[k + 1]
+                Q[b, a] = np.conj(Q[a, b])
+                k += 2
+    u = (coef[k:k + 2 * m * n:2] + 1j * coef[k + 1:k + 2 * m * n:2]).reshape(n, m).T
+    return Q, u
+
+
+def full_shapes(w: np.ndarray, G_cross: np.ndarray, auto: np.ndarray, weight: np.ndarray, lam: np.ndarray,
+                V: np.ndarray, coef: np.ndarray, degree: int) -> np.ndarray:
+    """Shapes on all channels (channels, n) at fitted poles ``lam`` from the cross-spectra
+    ``G_cross`` (bins, channels, m) of every channel with the fit's m coordinates.
+
+    The fitted modal part of the m-dimensional spectrum is ``sum_a psi_a R_a(w) + sum_r u_r c_r^H``
+    (columns ``c_a = psi_a / (i w - lambda_a)`` over the poles and their conjugates, rows
+    ``R_a = (Q C^H)_a / (i w - lambda_a)`` and the cross terms); a channel's row of cross-spectra
+    is the same with that channel's shape entries: ``sum_r [psi_r R_r + conj(psi_r) R_{r+n}]
+    + sum_r v_r c_r^H + e(x)``, linear in the channel's ``psi``, ``v`` and the polynomial ``e``,
+    a least-squares fit per channel (its columns whitened by ``weight``, the rows by the
+    channel's auto spectrum)."""
+    n, m = len(lam), V.shape[0]
+    Q, u = _modal_matrices(n, m, coef)
+    iw = 1j * w
+    lam_all = np.concatenate([lam, np.conj(lam)])
+    h = 1.0 / (iw[:, None] - lam_all[None, :])  # (bins, 2n)
+    C = np.concatenate([V, np.conj(V)], axis=1)[None] * h[:, None, :]  # (bins, m, 2n)
+    QC = np.einsum("ab,kmb->kam", Q, np.conj(C))  # (bins, 2n, m): (Q C^H)
+    R = h[:, :, None] * QC
+    R[:, :n] += h[:, :n, None] * np.conj(u.T)[None]
+    x = (w - w.mean()) / max(0.5 * (w[-1] - w[0]), 1e-12)
+    rows = [R[:, r] + R[:, r + n] for r in range(n)] + [1j * (R[:, r] - R[:, r + n]) for r in range(n)]
+    rows += [np.conj(C[:, :, r]) for r in range(n)] + [1j * np.conj(C[:, :, r]) for r in range(n)]
+    for p in range(degree + 1):
+        for j in range(m):
+            e = np.zeros((len(w), m), complex)
+            e[:, j] = x**p
+            rows += [e, 1j * e]
+    Wc = np.linalg.inv(np.linalg.cholesky(weight))  # (bins, m, m)
+    basis = np.einsum("qkm,knm->qkn", np.array(rows), np.conj(Wc))  # rows whitened on the right
+    out = np.empty((G_cross.shape[1], n), complex)
+    for a in range(G_cross.shape[1]):
+        sc = 1.0 / np.sqrt(np.maximum(auto[:, a], 1e-300))[None, :, None]
+        A = (basis * sc).reshape(len(rows), -1).T
+        b = (np.einsum("km,knm->kn", G_cross[:, a], np.conj(Wc)) * sc[0]).ravel()
+        z = np.linalg.lstsq(np.concatenate([A.real, A.imag]), np.concatenate([b.real, b.imag]), rcond=None)[0]
+        out[a] = z[:n] + 1j * z[n:2 * n]
+    return out
+
+
 def _fit(problem: _Problem, f0: np.ndarray, z0: np.ndarray, V0: np.ndarray, f_range: tuple[float, float],
          max_evaluations: int):
     """Least squares over the poles and the shapes (each shape's largest starting entry held at 1)."""
@@ -299,6 +359,7 @@ def _fit_window(y, fs, window_hz, max_modes, start, resolution_hz, extra_dimensi
     freq, G = freq[keep], G[keep]
     lines = line_bins(G, line_factor)
     freq, G = freq[~lines], G[~lines]
+    auto = np.real(np.einsum("kii->ki", G))
     m = min(G.shape[1], max_modes + extra_dimensions)
     U = np.linalg.svd(G.sum(axis=0), hermitian=True)[0][:, :m]
     Gp = np.einsum("ia,kij,jb->kab", U.conj(), G, U)
@@ -326,14 +387,16 @@ def _fit_window(y, fs, window_hz, max_modes, start, resolution_hz, extra_dimensi
         sub = _Problem(w, Gp, Smod if ok else smooth, degree)
         fz, lam, V, cost = _fit(sub, fz[:, 0], fz[:, 1], V, f_range, max_evaluations)
         n_par = 2 * n + 2 * (m - 1) * n + sub.n_linear(n)
-        results.append((fz, V))
+        results.append((fz, V, lam, sub, sub.solve(lam, V)[1]))
         costs.append(cost)
         bics.append(2.0 * averages * cost + n_par * math.log(n_data))
         prev = (fz[:, 0], fz[:, 1], V)
     k = int(np.argmin(bics))
-    fz, V = results[k]
+    fz, V, lam, sub, coef = results[k]
+    S_w = np.linalg.inv(sub.W) @ np.conj(np.swapaxes(np.linalg.inv(sub.W), 1, 2))  # the weight the fit used
+    shapes = full_shapes(w, G @ U[None], auto, S_w, lam, V, coef, degree)
     order = np.argsort(fz[:, 0])
-    poles = tuple(CloseModePole(float(fz[r, 0]), float(fz[r, 1]), U @ V[:, r]) for r in order)
+    poles = tuple(CloseModePole(float(fz[r, 0]), float(fz[r, 1]), shapes[:, r]) for r in order)
     return CloseModeFit(poles=poles, orders=tuple(range(1, max_modes + 1)), cost=tuple(costs), bic=tuple(bics),
                         window_hz=f_range, averages=averages, excluded_bins=int(lines.sum()))
 
