@@ -2,11 +2,13 @@
 
 Simulates the default machine with three stiffnesses changed (kept from the fit), samples it at
 1 kHz on the 12 channels of `src/tbmdyn/data/example_sensors.toml` with 5 % noise, writes CSV and
-UFF, reads both back, identifies the modes (SSI-cov, clusters of overlapping modes refined by the
-local spectral fit), pairs them with the model's by MAC and updates the three stiffnesses from the
-identified frequencies. The same run records the 17 channels of the built-in drive sensor file
+UFF, reads both back, identifies the modes (SSI-cov; the motor band CLOSE by the maximum-likelihood
+fit of the spectral matrix, `tbmdyn.analysis.oma_close`), pairs them with the model's by MAC and
+updates the three stiffnesses from the identified frequencies. The same run records the 17
+channels of the built-in drive sensor file
 (`example_sensors_drive.toml`: the speed of all eight motors): its eight speed signals, identified
-in 5-14 Hz with the refinement, show what a speed channel on every motor finds of the motor modes.
+in 5-14 Hz with the refinement, show what a speed channel on every motor finds of the motor modes,
+and all 17 channels are identified like the 12 (2-110 Hz, the close-mode fit in CLOSE).
 Which model modes each set can show at all is the Cramér-Rao rule (`observability`, computed
 from the model, docs/model.md §17), given beside each table. Prints one JSON document.
 
@@ -41,6 +43,8 @@ BAND = (2.0, 100.0)
 ID_BAND = (2.0, 110.0)
 """The band identified: beyond 100 Hz, so that a mode just above it (the split axial pair at 100.6 Hz of
 the changed machine) is not cut by the band-pass filter into a line at its edge."""
+CLOSE = (7.5, 11.5)
+"""The window of the motor groups (9.35 and 9.44 Hz, 6 % damping: +-3 half-power half-widths)."""
 
 
 def main() -> None:
@@ -75,9 +79,16 @@ def main() -> None:
     a, b = read_record(out / "record.csv", sensors), read_record(out / "record.uff", sensors)
     same = bool(np.array_equal(a.values, b.values) and np.array_equal(a.time, b.time))
     t0 = time.perf_counter()
-    ident = identify(a.values, a.sample_rate, a.channels, settings=OMASettings(band_hz=ID_BAND, refine_close=True),
-                     harmonics=harmonics_of(secret, ID_BAND))
+    settings = OMASettings(band_hz=ID_BAND, close_modes=(CLOSE,))
+    ident = identify(a.values, a.sample_rate, a.channels, settings=settings, harmonics=harmonics_of(secret, ID_BAND))
     t_id = time.perf_counter() - t0
+    ident17 = identify(full.values, full.sample_rate, every.channels, settings=settings,
+                       harmonics=harmonics_of(secret, ID_BAND))
+    modes17 = model_modes(tbmdyn.build(secret), every, BAND)
+    f17 = newmark_frequency([modes17.group_frequency(g) for g in range(len(modes17.groups))], dt)
+    obs17 = observability(tbmdyn.build(secret), every, duration_s=duration, sample_rate_hz=full.sample_rate,
+                          channel_rms=rms, band_hz=BAND)
+    vs17 = compare_modes(ident17, modes17, model_hz=f17, observability=obs17)
     truth_modes = model_modes(tbmdyn.build(secret), sensors, BAND)
     f_true = newmark_frequency([truth_modes.group_frequency(g) for g in range(len(truth_modes.groups))], dt)
     obs12 = observability(tbmdyn.build(secret), sensors, duration_s=duration, sample_rate_hz=a.sample_rate,
@@ -96,9 +107,14 @@ def main() -> None:
         "noise": 0.05, "seed": 7, "csv_equals_uff": same, "seconds": {"simulate": t_sim, "identify": t_id,
                                                                        "calibrate": t_fit},
         "identified": ident.to_pandas().to_dict(orient="records"),
-        "against_truth": vs_truth.to_pandas().assign(newmark_model_hz=f_true).to_dict(orient="records"),
+        "against_truth": vs_truth.to_pandas().assign(newmark_model_hz=f_true, crb=[
+            float(obs12.crb[obs12.at(truth_modes.group_frequency(g))])
+            for g in range(len(truth_modes.groups))]).to_dict(orient="records"),
         "observability_12": obs12.to_pandas().to_dict(orient="records"),
         "mac_matrix": vs_truth.mac.tolist(),
+        "drive_file_17": vs17.to_pandas().assign(newmark_model_hz=f17, crb=[
+            float(obs17.crb[obs17.at(modes17.group_frequency(g))]) for g in range(len(modes17.groups))]).to_dict(
+            orient="records"),
         "observability_eight_motor_speeds": obs_drive.to_pandas().to_dict(orient="records"),
         "eight_motor_speeds_5_14_hz": vs_drive.to_pandas().assign(newmark_model_hz=drive_hz).to_dict(
             orient="records"),
