@@ -129,3 +129,18 @@ def test_bad_windows_are_one_line_errors():
 
     with pytest.raises(InputError, match="close-mode window"):
         OMASettings(band_hz=(5.0, 16.0), close_modes=((4.0, 12.0),)).check()
+
+
+def test_compare_options_with_bad_values_exit_2_with_one_line(tmp_path):
+    """``--noise`` outside [0, 1), a ``--close-modes`` window that is not LOW:HIGH or lies outside
+    ``--band``: one line naming the option, before any file is read."""
+    from typer.testing import CliRunner
+
+    from helpers import one_line_error
+    from tbmdyn.cli import app
+
+    runner = CliRunner()
+    base = ["compare", "--measured", str(tmp_path / "r.csv"), "--sensors", str(tmp_path / "s.toml")]
+    one_line_error(runner.invoke(app, [*base, "--noise", "1.5"]), "--noise", "1.5")
+    one_line_error(runner.invoke(app, [*base, "--close-modes", "8-11"]), "--close-modes", "LOW:HIGH")
+    one_line_error(runner.invoke(app, [*base, "--close-modes", "1:11.5"]), "close-mode window", "1:11.5")
