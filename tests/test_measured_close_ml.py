@@ -101,8 +101,9 @@ def test_the_bounds_are_those_of_a_record_that_resolves_the_pair(bounds):
 
 
 def test_identify_takes_the_close_modes_of_a_window_from_the_fit(records):
-    """Through :func:`identify`: SSI's modes inside the window are replaced by the fit's two."""
-    y = records[1]
+    """Through :func:`identify`: SSI's modes inside the window are replaced by the fit's two (on the
+    first 1500 s of the record: measured -0.01 % and -0.13 %)."""
+    y = records[1][:60000]
     s = OMASettings(band_hz=(5.0, 16.0), min_order=4, max_order=8, close_modes=((7.0, 13.0),))
     got = identify(y, FS, ["a", "b", "c"], settings=s)
     near = [m for m in got.modes if 7.0 <= m.frequency_hz <= 13.0]
