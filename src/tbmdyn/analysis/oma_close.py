@@ -53,7 +53,7 @@ import numpy as np
 from tbmdyn.analysis.oma_refine import welch_csd
 from tbmdyn.runtime import one_blas_thread
 
-__all__ = ["CloseModeFit", "CloseModePole", "fit_close_modes", "line_bins"]
+__all__ = ["CloseModeFit", "CloseModePole", "fit_close_modes", "full_shapes", "line_bins"]
 
 
 @dataclass(frozen=True)
