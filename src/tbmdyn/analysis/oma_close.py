@@ -32,7 +32,8 @@ about them:
    ``E_p``: they are solved by linear least squares inside every evaluation, and only the poles
    and the shapes are optimised (:func:`scipy.optimize.least_squares`). The fit runs in the span
    of the leading singular vectors of the window's summed spectral matrix (``n_modes + extra``
-   of them); the shapes are mapped back to the channels.
+   of them); the shapes on all channels are then a linear fit per channel of its cross-spectra
+   with those coordinates at the fitted poles (:func:`full_shapes`).
 5. **Order.** The fit is made for ``1 .. max_modes`` poles (each start: the previous order's
    poles and one more, and a spread of the poles over the window's peak), and the order with
    the lowest Bayesian information criterion ``2 * n * cost + p ln(N)`` is kept (``p`` real
