@@ -7,9 +7,56 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+
+from tbmdyn.runtime import single_thread_blas, single_thread_blas_env
+
+# --- one BLAS thread in every test process ------------------------------------------------------
+# As the command line runs (tbmdyn.runtime). The environment reaches the xdist workers (started
+# after this file is read) and the subprocesses of the tests before their BLAS loads; this process
+# had numpy loaded by the plugins already, so its pools are limited directly. Measured on the
+# 2-core machine at load 10: parameter_sensitivity (57 modal analyses of 64 DOF) 34 s with two
+# OpenBLAS threads, 1.7 s with one (the threads wait for each other on the shared cores).
+single_thread_blas_env()
+single_thread_blas()
+
+# --- the numba cache, compiled once before the xdist workers start ----------------------------------
+
+WARM_UP_PROCESSES = 2
+"""Processes that compile the kernels (tbmdyn.analysis.warm_up), the machine's two cores."""
+_warm_up: dict[str, object] = {}
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """In the controller of an xdist run (``make test``: ``-n 2``), before the workers start:
+    compile every numba kernel into the on-disk cache in two processes that split them, instead
+    of each worker compiling at first use the kernels of its files (the same kernel twice when
+    both need it, and test files waiting for minutes on a fresh clone). With a warm cache it only
+    loads them (a few seconds). ``TBMDYN_TEST_WARM_UP=0`` skips it."""
+    config = session.config
+    if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
+        return
+    if os.environ.get("TBMDYN_TEST_WARM_UP", "1") == "0":
+        return
+    from tbmdyn.analysis.warm_up import warm_up_parallel
+
+    start = time.perf_counter()
+    _warm_up["statuses"] = warm_up_parallel(WARM_UP_PROCESSES)
+    _warm_up["seconds"] = time.perf_counter() - start
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    """One line: how long the warm-up took, and whether a part failed (its kernels then compile
+    at first use; the tests that use them say what is wrong)."""
+    if "seconds" in _warm_up:
+        statuses = _warm_up["statuses"]
+        state = "ok" if not any(statuses) else f"exit statuses {statuses}"
+        terminalreporter.write_line(f"numba warm-up: {WARM_UP_PROCESSES} processes, "
+                                    f"{_warm_up['seconds']:.0f} s, {state}")
+
 
 # --- one report for every test that only reads it -----------------------------------------------
 

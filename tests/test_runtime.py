@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from threadpoolctl import threadpool_info
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from tbmdyn.runtime import one_blas_thread
 
@@ -21,13 +21,20 @@ def test_the_command_line_and_its_workers_run_one_blas_thread():
     assert out == "[1]"
 
 
+CALLER_THREADS = 2
+"""The caller's own BLAS threads in the tests below: not 1 (the test processes run one thread,
+tests/conftest.py), so that a block that failed to restore them would be seen."""
+
+
 def test_in_process_runs_restore_the_callers_threads():
     import numpy  # noqa: F401 - loads BLAS
 
-    before = blas_threads()
-    with one_blas_thread():
-        assert blas_threads() == {1}
-    assert blas_threads() == before
+    with threadpool_limits(limits=CALLER_THREADS, user_api="blas"):
+        before = blas_threads()
+        assert before == {CALLER_THREADS}
+        with one_blas_thread():
+            assert blas_threads() == {1}
+        assert blas_threads() == before
 
 
 def test_the_kept_thread_pool_scan_limits_and_restores_every_time():
@@ -35,8 +42,10 @@ def test_the_kept_thread_pool_scan_limits_and_restores_every_time():
     second and later blocks must limit and restore exactly as the first."""
     import numpy  # noqa: F401 - loads BLAS
 
-    before = blas_threads()
-    for _ in range(3):
-        with one_blas_thread():
-            assert blas_threads() == {1}
-        assert blas_threads() == before
+    with threadpool_limits(limits=CALLER_THREADS, user_api="blas"):
+        before = blas_threads()
+        assert before == {CALLER_THREADS}
+        for _ in range(3):
+            with one_blas_thread():
+                assert blas_threads() == {1}
+            assert blas_threads() == before

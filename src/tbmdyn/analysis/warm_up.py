@@ -21,13 +21,17 @@ import subprocess
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tbmdyn.model.tbm import TBMModel
 
 __all__ = ["JOBS", "WarmUpJob", "jobs_of_part", "warm_up", "warm_up_parallel"]
 
 
-def _machine(overrides: Sequence[str] = ()):  # noqa: ANN202 - a TBMModel (model layer)
+def _machine(overrides: Sequence[str] = ()) -> TBMModel:
     from tbmdyn.excitation.loads import make_loads
     from tbmdyn.machine.loader import load_machine
     from tbmdyn.model.tbm import build_tbm
