@@ -140,8 +140,8 @@ class WarmUpJob:
     run : callable
         The computation, no arguments; its result is discarded.
     cost : float
-        Relative compile time measured on a cold cache (CPU seconds on one core), used to balance
-        the parts.
+        Its compile time on a cold cache, CPU seconds (measured one job after the other, so the
+        kernels shared with ``linear``, the cutting loads', count there), used to balance the parts.
     """
 
     name: str
@@ -150,14 +150,14 @@ class WarmUpJob:
 
 
 JOBS: tuple[WarmUpJob, ...] = (
-    WarmUpJob("linear", _linear, 1.0),
-    WarmUpJob("exponential", _exponential, 1.0),
-    WarmUpJob("seeds", _seeds, 1.0),
-    WarmUpJob("sparse", _sparse, 1.0),
-    WarmUpJob("nonlinear", _nonlinear, 1.0),
-    WarmUpJob("nonlinear-physical", _nonlinear_physical, 1.0),
-    WarmUpJob("bearing", functools.partial(_bearing, True), 1.0),
-    WarmUpJob("bearing-physical", functools.partial(_bearing, False), 1.0),
+    WarmUpJob("linear", _linear, 11.7),
+    WarmUpJob("exponential", _exponential, 12.5),
+    WarmUpJob("seeds", _seeds, 8.2),
+    WarmUpJob("sparse", _sparse, 3.1),
+    WarmUpJob("nonlinear", _nonlinear, 19.0),
+    WarmUpJob("nonlinear-physical", _nonlinear_physical, 21.7),
+    WarmUpJob("bearing", functools.partial(_bearing, True), 18.9),
+    WarmUpJob("bearing-physical", functools.partial(_bearing, False), 16.5),
 )
 """Every job; together they compile every ``@njit(cache=True)`` kernel of tbmdyn."""
 
