@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from numba.core.registry import CPUDispatcher
 
 import tbmdyn
-from tbmdyn.analysis.warm_up import JOBS, jobs_of_part, warm_up
+from tbmdyn.analysis.warm_up import JOBS, USAGE, jobs_of_part, warm_up
 
 
 def cached_kernels() -> dict[str, CPUDispatcher]:
@@ -71,3 +73,11 @@ def test_the_parts_split_the_jobs_exactly(parts):
 def test_a_part_outside_the_range_is_refused():
     with pytest.raises(ValueError, match=r"part must be in 0\.\.1"):
         jobs_of_part(2, 2)
+
+
+@pytest.mark.parametrize("args", [["--part", "2/2"], ["--part", "one/2"], ["--parts", "0/2"], ["0/2"]])
+def test_a_bad_command_line_is_the_usage_line_and_exit_2(args):
+    proc = subprocess.run([sys.executable, "-m", "tbmdyn.analysis.warm_up", *args], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [USAGE]

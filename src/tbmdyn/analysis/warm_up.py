@@ -28,7 +28,7 @@ import numpy as np
 if TYPE_CHECKING:
     from tbmdyn.model.tbm import TBMModel
 
-__all__ = ["JOBS", "WarmUpJob", "jobs_of_part", "warm_up", "warm_up_parallel"]
+__all__ = ["JOBS", "USAGE", "WarmUpJob", "jobs_of_part", "warm_up", "warm_up_parallel"]
 
 
 def _machine(overrides: Sequence[str] = ()) -> TBMModel:
@@ -195,14 +195,23 @@ def warm_up_parallel(processes: int = 2, *, timeout: float = 1800.0) -> list[int
     return [child.wait(timeout=timeout) for child in children]
 
 
+USAGE = "usage: python -m tbmdyn.analysis.warm_up [--part I/N] (0 <= I < N)"
+
+
 def _main(argv: Sequence[str]) -> int:
+    """``[--part I/N]``: run part ``I`` of ``N`` (default all); a bad argument: the usage line on
+    stderr, exit status 2."""
     part, parts = 0, 1
-    if len(argv) == 2 and argv[0] == "--part":
-        part, parts = (int(x) for x in argv[1].split("/"))
-    elif argv:
-        sys.stderr.write("usage: python -m tbmdyn.analysis.warm_up [--part I/N]\n")
+    try:
+        if argv:
+            if len(argv) != 2 or argv[0] != "--part":
+                raise ValueError(argv)
+            part, parts = (int(x) for x in argv[1].split("/"))
+        jobs = jobs_of_part(part, parts)
+    except ValueError:
+        sys.stderr.write(USAGE + "\n")
         return 2
-    warm_up(jobs_of_part(part, parts))
+    warm_up(jobs)
     return 0
 
 
