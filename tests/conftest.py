@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -23,39 +27,70 @@ from tbmdyn.runtime import single_thread_blas, single_thread_blas_env
 single_thread_blas_env()
 single_thread_blas()
 
-# --- the numba cache, compiled once before the xdist workers start ----------------------------------
+# --- the numba cache, compiled once while the xdist workers start ---------------------------------
 
 WARM_UP_PROCESSES = 2
 """Processes that compile the kernels (tbmdyn.analysis.warm_up), the machine's two cores."""
-_warm_up: dict[str, object] = {}
+WARM_UP_LOCK = "TBMDYN_TEST_WARM_UP_LOCK"
+"""Environment variable naming the lock file the controller holds while the warm-up runs."""
+_warm_up: dict[str, Any] = {}
 
 
-def pytest_sessionstart(session: pytest.Session) -> None:
-    """In the controller of an xdist run (``make test``: ``-n 2``), before the workers start:
-    compile every numba kernel into the on-disk cache in two processes that split them, instead
-    of each worker compiling at first use the kernels of its files (the same kernel twice when
-    both need it, and test files waiting for minutes on a fresh clone). With a warm cache it only
-    loads them (a few seconds). ``TBMDYN_TEST_WARM_UP=0`` skips it."""
-    config = session.config
+def pytest_configure(config: pytest.Config) -> None:
+    """In the controller of an xdist run (``make test``: ``-n 2``): compile every numba kernel into
+    the on-disk cache in two processes that split them, instead of each worker compiling at first
+    use the kernels of its files (the same kernel in both workers when both need it; test files
+    waiting minutes on a fresh clone). The workers start and collect meanwhile (about 10 CPU s
+    each), then wait on the lock before their first test. With a warm cache the warm-up only loads
+    the kernels, hidden behind the collection. ``TBMDYN_TEST_WARM_UP=0`` skips it."""
     if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
         return
     if os.environ.get("TBMDYN_TEST_WARM_UP", "1") == "0":
         return
-    from tbmdyn.analysis.warm_up import warm_up_parallel
+    from tbmdyn.analysis.warm_up import start_parts
 
-    start = time.perf_counter()
-    _warm_up["statuses"] = warm_up_parallel(WARM_UP_PROCESSES)
-    _warm_up["seconds"] = time.perf_counter() - start
+    fd, path = tempfile.mkstemp(prefix="tbmdyn-warm-up-", suffix=".lock")
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    os.environ[WARM_UP_LOCK] = path  # inherited by the workers, started after this hook
+    start, children = time.perf_counter(), start_parts(WARM_UP_PROCESSES)
+
+    def wait() -> None:
+        try:
+            _warm_up["statuses"] = [child.wait(timeout=1800) for child in children]
+        finally:
+            _warm_up["seconds"] = time.perf_counter() - start
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+
+    _warm_up.update(path=path, thread=threading.Thread(target=wait, daemon=True))
+    _warm_up["thread"].start()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtestloop(session: pytest.Session) -> None:
+    """In an xdist worker, before its first test: wait until the controller's warm-up is done."""
+    path = os.environ.get(WARM_UP_LOCK)
+    if path and hasattr(session.config, "workerinput"):
+        with open(path) as lock:
+            fcntl.flock(lock, fcntl.LOCK_SH)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if "thread" in _warm_up and not hasattr(config, "workerinput"):
+        _warm_up["thread"].join(timeout=60)
+        os.environ.pop(WARM_UP_LOCK, None)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(_warm_up["path"])
 
 
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     """One line: how long the warm-up took, and whether a part failed (its kernels then compile
     at first use; the tests that use them say what is wrong)."""
-    if "seconds" in _warm_up:
+    if "statuses" in _warm_up:
         statuses = _warm_up["statuses"]
         state = "ok" if not any(statuses) else f"exit statuses {statuses}"
         terminalreporter.write_line(f"numba warm-up: {WARM_UP_PROCESSES} processes, "
-                                    f"{_warm_up['seconds']:.0f} s, {state}")
+                                    f"{_warm_up['seconds']:.0f} s (during the workers' start), {state}")
 
 
 # --- one report for every test that only reads it -----------------------------------------------

@@ -28,7 +28,7 @@ import numpy as np
 if TYPE_CHECKING:
     from tbmdyn.model.tbm import TBMModel
 
-__all__ = ["JOBS", "USAGE", "WarmUpJob", "jobs_of_part", "warm_up", "warm_up_parallel"]
+__all__ = ["JOBS", "USAGE", "WarmUpJob", "jobs_of_part", "start_parts", "warm_up", "warm_up_parallel"]
 
 
 def _machine(overrides: Sequence[str] = ()) -> TBMModel:
@@ -185,13 +185,20 @@ def warm_up(jobs: Sequence[WarmUpJob] = JOBS) -> None:
         job.run()
 
 
+def start_parts(processes: int = 2) -> list[subprocess.Popen]:
+    """Start :data:`JOBS` split between ``processes`` child processes (``python -m
+    tbmdyn.analysis.warm_up --part I/N``) and return them at once. Their stderr is this process's:
+    a part that fails says why there."""
+    return [subprocess.Popen([sys.executable, "-m", "tbmdyn.analysis.warm_up", "--part", f"{i}/{processes}"],
+                             stdout=subprocess.DEVNULL)
+            for i in range(processes)]
+
+
 def warm_up_parallel(processes: int = 2, *, timeout: float = 1800.0) -> list[int]:
-    """Run :data:`JOBS` split between ``processes`` child processes (``python -m
-    tbmdyn.analysis.warm_up --part I/N``) and wait for them; returns their exit statuses (0: every
-    job of that part ran). A failed part only costs the compile time later, at first use."""
-    children = [subprocess.Popen([sys.executable, "-m", "tbmdyn.analysis.warm_up", "--part", f"{i}/{processes}"],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-                for i in range(processes)]
+    """Run :data:`JOBS` split between ``processes`` child processes (:func:`start_parts`) and wait
+    for them; returns their exit statuses (0: every job of that part ran). A failed part only
+    costs the compile time later, at first use."""
+    children = start_parts(processes)
     return [child.wait(timeout=timeout) for child in children]
 
 
