@@ -448,3 +448,39 @@ def test_an_interrupt_wrapped_while_a_class_is_built_is_an_interrupt(capsys):
         command()
     assert stop.value.exit_code == 130
     assert capsys.readouterr().err == "tbmdyn: error: interrupted\n"
+
+
+SWALLOWED = """
+import os, signal, sys, time
+import typer
+from tbmdyn.cli.frame import guarded
+from tbmdyn.files import install_signal_handlers
+
+install_signal_handlers()
+
+
+@guarded
+def command():
+    try:  # as numba's C module set-up: the interrupt printed by PyErr_Print (sys.excepthook), cleared
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(30)
+    except KeyboardInterrupt:
+        sys.excepthook(*sys.exc_info())
+    raise ImportError("numba._devicearray failed to import")  # its own error, no link to the interrupt
+
+
+try:
+    command()
+except typer.Exit as stop:
+    sys.exit(stop.exit_code)
+"""
+
+
+def test_an_interrupt_that_c_code_swallows_is_an_interrupt():
+    """Found by 4 loops of the fault tests (seed 104): a SIGINT during numba's first import in
+    ``simulate`` printed its traceback from C (``PyErr_Print``) and ended as "internal error:
+    ImportError: numba._devicearray failed to import", exit 1. The pending interrupt must win: one
+    line, 130, and no traceback from the C code's print."""
+    proc = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=120,
+                          env={**ENV, "PYTHONFAULTHANDLER": ""})
+    assert (proc.returncode, proc.stderr) == (130, "tbmdyn: error: interrupted\n")

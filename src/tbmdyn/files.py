@@ -19,10 +19,12 @@ import re
 import shutil
 import signal
 import stat
+import sys
 import tempfile
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
+from types import TracebackType
 
 from tbmdyn.errors import InputError, Interrupted
 
@@ -48,12 +50,26 @@ def _handler(signum: int, frame) -> None:
         _raise_interrupt(int(_SIGNALS["pending"]))
 
 
+def _quiet_about_a_pending_interrupt(hook: Callable[..., object]) -> Callable[..., None]:
+    """``sys.excepthook`` that prints nothing for the interrupt still pending: C code that swallows
+    it prints it through this hook (numba's module set-up calls ``PyErr_Print`` and raises its own
+    ImportError), and the command then ends with its one line (:func:`interrupt_pending`)."""
+
+    def excepthook(kind: type[BaseException], value: BaseException, tb: TracebackType | None) -> None:
+        if not (isinstance(value, Interrupted) and interrupt_pending()):
+            hook(kind, value, tb)
+
+    return excepthook
+
+
 def install_signal_handlers() -> None:
     """SIGINT and SIGTERM raise :class:`~tbmdyn.errors.Interrupted` (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         return
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
+    if not _SIGNALS["installed"]:
+        sys.excepthook = _quiet_about_a_pending_interrupt(sys.excepthook)
     _SIGNALS["installed"] = True
 
 

@@ -22,7 +22,7 @@ from typer.core import TyperGroup
 from tbmdyn.cli_output import (
     cli_message,
 )
-from tbmdyn.errors import InputError
+from tbmdyn.errors import InputError, Interrupted
 
 STATE = {"main": False}
 """``main``: running as the ``tbmdyn`` program (an interrupt then ends the process at once)."""
@@ -132,9 +132,13 @@ def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
         except KeyboardInterrupt as exc:
             interrupted(exc)
         except Exception as exc:
-            from tbmdyn.files import disk_full
+            from tbmdyn.files import clear_interrupt, disk_full, interrupt_pending
 
             cause = interrupt_behind(exc)
+            if cause is None and interrupt_pending():
+                # C code swallowed the interrupt and raised its own error (seen: SIGINT during numba's
+                # module set-up, an ImportError "numba._devicearray failed to import"): the interrupt
+                cause = Interrupted(clear_interrupt())
             if cause is not None:
                 interrupted(cause)
             if disk_full(exc):
