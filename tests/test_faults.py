@@ -268,6 +268,13 @@ def stop(*procs):
         p.wait(timeout=30)
 
 
+LOST_VARY = "drive.pinion_mass=160:170:6"
+"""With SWEEP's 4 speeds, 24 cases for the sweeps that lose their worker, then their scheduler: each
+loss comes after one more case is done, so cases must be left then. With 8 cases (the old
+``160,170``) a quiet machine finished the first sweep's cases between two polls but one, and the
+second sweep all of them before its scheduler was stopped: exit 0 (loop 3 of 5 at load 2.6)."""
+
+
 @pytest.mark.slow
 def test_dask_cluster_faults(tmp_path):
     # distributed is a required dependency: its missing command fails the suite, it is not skipped
@@ -297,8 +304,7 @@ def test_dask_cluster_faults(tmp_path):
         assert all(s == "done" for s, _, _ in store_cases(work / "a.nc").values())
         # every worker lost mid-sweep: one line, exit 1, the finished cases kept
         store = work / "b.nc"
-        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170",
-                      "--duration", "1.5"], work)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", LOST_VARY, "--duration", "1.5"], work)
         assert wait_for(lambda: any(s == "done" for s, _, _ in store_cases(store).values()), 90)
         stop(worker)
         rc, _, err = finish(proc, timeout=90)
@@ -308,8 +314,7 @@ def test_dask_cluster_faults(tmp_path):
         # the scheduler lost mid-sweep: one line, exit 1, the finished cases kept
         worker = dask_cli("worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
                           "--no-dashboard", cwd=elsewhere)
-        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170",
-                      "--duration", "1.5"], work)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", LOST_VARY, "--duration", "1.5"], work)
         assert wait_for(lambda: len([v for v in store_cases(store).values() if v[0] == "done"]) > len(done), 90)
         stop(scheduler)
         rc, _, err = finish(proc, timeout=90)
