@@ -268,6 +268,13 @@ def stop(*procs):
         p.wait(timeout=30)
 
 
+LOST_VARY = "drive.pinion_mass=160:170:6"
+"""With SWEEP's 4 speeds, 24 cases for the sweeps that lose their worker, then their scheduler: each
+loss comes after one more case is done, so cases must be left then. With 8 cases (the old
+``160,170``) a quiet machine finished the first sweep's cases between two polls but one, and the
+second sweep all of them before its scheduler was stopped: exit 0 (loop 3 of 5 at load 2.6)."""
+
+
 @pytest.mark.slow
 def test_dask_cluster_faults(tmp_path):
     # distributed is a required dependency: its missing command fails the suite, it is not skipped
@@ -297,8 +304,7 @@ def test_dask_cluster_faults(tmp_path):
         assert all(s == "done" for s, _, _ in store_cases(work / "a.nc").values())
         # every worker lost mid-sweep: one line, exit 1, the finished cases kept
         store = work / "b.nc"
-        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170",
-                      "--duration", "1.5"], work)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", LOST_VARY, "--duration", "1.5"], work)
         assert wait_for(lambda: any(s == "done" for s, _, _ in store_cases(store).values()), 90)
         stop(worker)
         rc, _, err = finish(proc, timeout=90)
@@ -308,8 +314,7 @@ def test_dask_cluster_faults(tmp_path):
         # the scheduler lost mid-sweep: one line, exit 1, the finished cases kept
         worker = dask_cli("worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
                           "--no-dashboard", cwd=elsewhere)
-        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", "drive.pinion_mass=160,170",
-                      "--duration", "1.5"], work)
+        proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", LOST_VARY, "--duration", "1.5"], work)
         assert wait_for(lambda: len([v for v in store_cases(store).values() if v[0] == "done"]) > len(done), 90)
         stop(scheduler)
         rc, _, err = finish(proc, timeout=90)
@@ -448,3 +453,39 @@ def test_an_interrupt_wrapped_while_a_class_is_built_is_an_interrupt(capsys):
         command()
     assert stop.value.exit_code == 130
     assert capsys.readouterr().err == "tbmdyn: error: interrupted\n"
+
+
+SWALLOWED = """
+import os, signal, sys, time
+import typer
+from tbmdyn.cli.frame import guarded
+from tbmdyn.files import install_signal_handlers
+
+install_signal_handlers()
+
+
+@guarded
+def command():
+    try:  # as numba's C module set-up: the interrupt printed by PyErr_Print (sys.excepthook), cleared
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(30)
+    except KeyboardInterrupt:
+        sys.excepthook(*sys.exc_info())
+    raise ImportError("numba._devicearray failed to import")  # its own error, no link to the interrupt
+
+
+try:
+    command()
+except typer.Exit as stop:
+    sys.exit(stop.exit_code)
+"""
+
+
+def test_an_interrupt_that_c_code_swallows_is_an_interrupt():
+    """Found by 4 loops of the fault tests (seed 104): a SIGINT during numba's first import in
+    ``simulate`` printed its traceback from C (``PyErr_Print``) and ended as "internal error:
+    ImportError: numba._devicearray failed to import", exit 1. The pending interrupt must win: one
+    line, 130, and no traceback from the C code's print."""
+    proc = subprocess.run([sys.executable, "-c", SWALLOWED], capture_output=True, text=True, timeout=120,
+                          env={**ENV, "PYTHONFAULTHANDLER": ""})
+    assert (proc.returncode, proc.stderr) == (130, "tbmdyn: error: interrupted\n")
