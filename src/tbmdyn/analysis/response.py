@@ -212,7 +212,8 @@ def simulate_seeds(tbm: TBMModel, seeds: Sequence[int], *, duration: float, dt: 
     loads do not depend on the seed); their loads are generated seed by seed and their motions
     advance in one kernel (:func:`tbmdyn.analysis.newmark.integrate_seeds`), each step one
     matrix-matrix product over the realisations. ``product``: that function's (``"exact"``, the
-    default: bitwise the separate runs; ``"blas"``: faster from about 32 seeds on, equal to rounding (1e-11 of the record)).
+    default: bitwise the separate runs; ``"blas"``: faster from about 32 seeds on, equal to
+    rounding, ~1e-11 of the record).
     """
     from tbmdyn.excitation.loads import make_loads
 
