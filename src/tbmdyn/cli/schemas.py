@@ -301,6 +301,17 @@ class ModelPair(_Doc):
     neighbour_mac: Number = Field(description="subspace MAC with the overlapping excited groups at the sensors")
 
 
+class ObservabilityRow(_Doc):
+    model_mode: str = Field(description="the model mode group, e.g. '8' or '3-7' (1-based)")
+    model_hz: Number
+    model_damping: Number
+    excited: bool = Field(description="the machine's cutting loads reach the group")
+    crb: Number = Field(
+        description="relative 1-sigma Cramér-Rao bound of its frequency, sigma_f / f (null: not excited)")
+    snr: Number = Field(description="its half-power-band power over the noise there, summed over the channels")
+    observable: bool = Field(description="confidence x crb <= tolerance (docs/model.md §17)")
+
+
 class CompareDocument(_Doc):
     """``tbmdyn compare --json``: the identified modes and their pairing with the model's."""
 
@@ -310,6 +321,8 @@ class CompareDocument(_Doc):
     identified: list[IdentifiedMode]
     pairs: list[ModelPair]
     mac: list[list[Number]] = Field(description="MAC, identified modes (kind 'mode') x model groups")
+    observability: list[ObservabilityRow] | None = Field(
+        description="the Cramér-Rao rule per model group (null: not computed, e.g. no model sensors)")
 
 
 class ModelModalDocument(_Doc):
