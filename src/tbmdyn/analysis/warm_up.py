@@ -73,6 +73,9 @@ def _seeds() -> None:
     solver = tbm.machine.solver
     for product in ("exact", "blas"):
         simulate_seeds(tbm, [1, 2], duration=0.01, dt=solver.dt, output_every=solver.output_every, product=product)
+    # a block wide enough for the column kernel (seeds.COLUMNS_FROM), which runs when no step is kept
+    # for the filter: every step kept
+    simulate_seeds(tbm, list(range(1, 49)), duration=0.002, dt=solver.dt, output_every=1)
 
 
 def _sparse() -> None:
