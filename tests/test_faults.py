@@ -60,7 +60,8 @@ def finish(proc, timeout=300):
         os.killpg(proc.pid, signal.SIGABRT)
         with contextlib.suppress(subprocess.TimeoutExpired):
             proc.wait(timeout=10)
-        os.killpg(proc.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):  # the abort ended the group: its stacks are written
+            os.killpg(proc.pid, signal.SIGKILL)
         err_f.seek(0)
         # the threads' stacks, not the list of extension modules faulthandler writes after them (a
         # hang of the report's second run at load 13 showed only that list)
