@@ -28,7 +28,7 @@ from typing import Any
 from tbmdyn.errors import InputError
 from tbmdyn.files import disk_full, write_text_atomic
 
-__all__ = ["CONSOLIDATE_S", "LOG_FORMAT", "CaseLog", "case_record", "log_path", "new_token", "read_log"]
+__all__ = ["CONSOLIDATE_S", "LOG_FORMAT", "CaseLog", "case_record", "case_records", "log_path", "new_token", "read_log"]
 
 LOG_FORMAT = 1
 CONSOLIDATE_S = 30.0
@@ -109,8 +109,13 @@ def read_log(store: str | Path, token: str | None) -> list[dict[str, Any]]:
         return []
     if not isinstance(head, dict) or head.get("store") != token:
         return []
+    return case_records(lines[1:-1])  # the last piece follows the last newline: empty, or a torn line
+
+
+def case_records(lines: Sequence[str]) -> list[dict[str, Any]]:
+    """The case records among ``lines`` of a log (JSON objects with an ``"i"``); others are skipped."""
     out = []
-    for raw in lines[1:-1]:  # the last piece follows the last newline: empty, or a torn line
+    for raw in lines:
         try:
             rec = json.loads(raw)
         except ValueError:

@@ -38,6 +38,7 @@ from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
 from tbmdyn.errors import InputError, one_line
+from tbmdyn.studies.caselog import case_records
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -162,13 +163,7 @@ class UrlStore:
                 text = self.fs.cat_file(name).decode()
             except (FileNotFoundError, OSError, UnicodeDecodeError):
                 continue
-            for raw in text.splitlines():
-                try:
-                    rec = json.loads(raw)
-                except ValueError:
-                    continue
-                if isinstance(rec, dict) and "i" in rec:
-                    out.append(rec)
+            out.extend(case_records(text.splitlines()))
         return out
 
     # --- the lock object ---------------------------------------------------------------------
