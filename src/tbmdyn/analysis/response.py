@@ -265,20 +265,18 @@ def simulate_seeds(tbm: TBMModel, seeds: Sequence[int], *, duration: float, dt: 
         return out
 
     solver = tbm.machine.solver
-    force = _Prefetched(force, n_steps + 1)
-    try:
-        res = integrate_seeds(run.tbm.matrices.M, run.C, run.K, force, dt, n_steps, count=len(seeds), mesh=run.mesh,
-                              beta=solver.beta, gamma=solver.gamma, x0=run.y0, output_every=output_every,
-                              chunk_steps=chunk_steps, on_chunk=on_progress, output_filter=solver.output_filter,
-                              store_acceleration=save_accelerations, links=probe, product=product)
-    except NonFiniteResponse as exc:
-        raise InputError(f"seed {seeds[exc.system or 0]}: the response became non-finite at "
-                         f"{tbm.dofs[exc.dof_index]} at t = {exc.time:.6g} s (unstable parameters or step)",
-                         key="solver") from None
-    except ValueError as exc:
-        raise InputError(str(exc), key="solver") from None
-    finally:
-        force.close()
+    with _Prefetched(force, n_steps + 1) as force:  # on an exception: not waited for
+        try:
+            res = integrate_seeds(run.tbm.matrices.M, run.C, run.K, force, dt, n_steps, count=len(seeds), mesh=run.mesh,
+                                  beta=solver.beta, gamma=solver.gamma, x0=run.y0, output_every=output_every,
+                                  chunk_steps=chunk_steps, on_chunk=on_progress, output_filter=solver.output_filter,
+                                  store_acceleration=save_accelerations, links=probe, product=product)
+        except NonFiniteResponse as exc:
+            raise InputError(f"seed {seeds[exc.system or 0]}: the response became non-finite at "
+                             f"{tbm.dofs[exc.dof_index]} at t = {exc.time:.6g} s (unstable parameters or step)",
+                             key="solver") from None
+        except ValueError as exc:
+            raise InputError(str(exc), key="solver") from None
     return [_result(t, run, rb, dt, output_every, keep_loads[b], None if keep_force is None else keep_force[b],
                     links, probe) for b, (t, rb) in enumerate(zip(tbms, res, strict=True))]
 
@@ -353,7 +351,23 @@ class _Prefetched:
         return rows
 
     def close(self) -> None:
+        """Wait for the chunk in flight, then stop the thread."""
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def abandon(self) -> None:
+        """Stop the thread without waiting for it: the caller is unwinding (an interrupt, a failure).
+        Waiting could hang: an interrupt can leave a lock held (numba's compiler lock, an import
+        lock) that the chunk in flight waits for."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+    def __enter__(self) -> _Prefetched:
+        return self
+
+    def __exit__(self, kind, value, tb) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.abandon()
 
 
 def check_output_size(n_dofs: int, duration: float, dt: float, output_every: int, save_forces: bool = False) -> None:
@@ -433,29 +447,27 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
 
     mach = [r.tbm.machine for r in runs]
     solver = mach[0].solver
-    force = _Prefetched(force, n_steps + 1)
-    try:
-        if len(runs) == 1:
-            r = runs[0]
-            res = [integrate(r.tbm.matrices.M, r.C, r.K, force, dt, n_steps, mesh=r.mesh, beta=solver.beta,
-                             gamma=solver.gamma, x0=r.y0, v0=np.zeros(n), output_every=output_every,
-                             chunk_steps=chunk_steps, on_chunk=on_progress, output_filter=solver.output_filter,
-                             store_acceleration=save_accelerations, links=probes[0], scheme=solver.scheme)]
-        else:
-            res = integrate_batch([(r.tbm.matrices.M, r.C, r.K, r.mesh, r.y0, np.zeros(n)) for r in runs], force,
-                                  dt, n_steps, beta=solver.beta, gamma=solver.gamma, output_every=output_every,
-                                  chunk_steps=chunk_steps, on_chunk=on_progress,
-                                  output_filter=solver.output_filter, store_acceleration=save_accelerations,
-                                  links=probes, scheme=solver.scheme)
-    except NonFiniteResponse as exc:
-        which = "" if exc.system is None else f"machine {exc.system}: "
-        dofs = tbms[exc.system or 0].dofs
-        raise InputError(f"{which}the response became non-finite at {dofs[exc.dof_index]} at t = {exc.time:.6g} s "
-                         "(unstable parameters or step)", key="solver") from None
-    except ValueError as exc:
-        raise InputError(str(exc), key="solver") from None
-    finally:
-        force.close()
+    with _Prefetched(force, n_steps + 1) as force:  # on an exception: not waited for
+        try:
+            if len(runs) == 1:
+                r = runs[0]
+                res = [integrate(r.tbm.matrices.M, r.C, r.K, force, dt, n_steps, mesh=r.mesh, beta=solver.beta,
+                                 gamma=solver.gamma, x0=r.y0, v0=np.zeros(n), output_every=output_every,
+                                 chunk_steps=chunk_steps, on_chunk=on_progress, output_filter=solver.output_filter,
+                                 store_acceleration=save_accelerations, links=probes[0], scheme=solver.scheme)]
+            else:
+                res = integrate_batch([(r.tbm.matrices.M, r.C, r.K, r.mesh, r.y0, np.zeros(n)) for r in runs], force,
+                                      dt, n_steps, beta=solver.beta, gamma=solver.gamma, output_every=output_every,
+                                      chunk_steps=chunk_steps, on_chunk=on_progress,
+                                      output_filter=solver.output_filter, store_acceleration=save_accelerations,
+                                      links=probes, scheme=solver.scheme)
+        except NonFiniteResponse as exc:
+            which = "" if exc.system is None else f"machine {exc.system}: "
+            dofs = tbms[exc.system or 0].dofs
+            raise InputError(f"{which}the response became non-finite at {dofs[exc.dof_index]} at t = {exc.time:.6g} s "
+                             "(unstable parameters or step)", key="solver") from None
+        except ValueError as exc:
+            raise InputError(str(exc), key="solver") from None
     return [_result(r.tbm, r, rb, dt, output_every, keep_loads if b == 0 else keep_loads.copy(),
                     None if keep_force is None else keep_force[b], link_sets[b], probes[b])
             for b, (r, rb) in enumerate(zip(runs, res, strict=True))]

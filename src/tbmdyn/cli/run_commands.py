@@ -167,7 +167,7 @@ def _import_in_background(*names: str) -> threading.Thread:
             except Exception:  # raised again, with its message, where the caller imports it
                 continue
 
-    thread = threading.Thread(target=work, name="tbmdyn-imports")
+    thread = threading.Thread(target=work, name="tbmdyn-imports", daemon=True)  # an interrupt waits for nothing
     thread.start()
     return thread
 

@@ -391,3 +391,11 @@ class DecimationPipeline:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
+
+    def abandon(self) -> None:
+        """Stop the worker without waiting for it: the caller is unwinding (an interrupt, a failure).
+        Waiting could hang: an interrupt can leave a lock held (numba's compiler lock, an import
+        lock) that the block in flight waits for."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None

@@ -225,8 +225,10 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
             F = force_rows(i_start, i_stop)
             terms = chunk_terms(i_start, i_stop)
         pipeline.drain()
-    finally:
-        pipeline.close()
+    except BaseException:
+        pipeline.abandon()  # unwinding (an interrupt, a failure): not waited for
+        raise
+    pipeline.close()
     if exact:  # the mesh stiffness of the last state (the exact scheme has no step average)
         for b, m in enumerate(models):
             kprev[b, : m.n_mesh] = m.cache.kstate[int(terms[b][0][-1]), : m.n_mesh]
