@@ -110,6 +110,31 @@ def _kernel_rows() -> list[dict]:
     return rows
 
 
+def _product_ceiling_row() -> dict:
+    """The model-steps/s that a step's two dense products alone allow (``U @ C`` and
+    ``FH @ Kinv``, each ``(B, n) @ (n, n)``, one BLAS thread, B = the largest count): the ceiling of
+    any formulation that keeps them, whatever the rest of the step costs. Measured here, with the
+    products of the default machine's size, so the target can be read against it."""
+    s = _system()
+    n = s.M.shape[0]
+    count = max(COUNTS)
+    rng = np.random.default_rng(3)
+    lhs, rhs, out = rng.normal(size=(count, n)), rng.normal(size=(n, n)), np.empty((count, n))
+    reps = 4 * STEPS
+
+    def products() -> None:
+        for _ in range(reps):
+            np.dot(lhs, rhs, out)
+            np.dot(lhs, rhs, out)
+
+    best = min(_cpu_seconds(products)[0] for _ in range(REPEATS))
+    rate = count * reps / best
+    flops = 2 * 2 * n * n * count * reps / best
+    return {"metric": f"ceiling: the two products of a step alone, B={count}", "value": rate,
+            "unit": "model-steps/s", "note": f"{flops / 1e9:.1f} GFLOP/s of np.dot ({count}x{n} @ {n}x{n}, CPU "
+                                              f"time); the target is {TARGET_STEPS_PER_S / rate:.2f} of it"}
+
+
 def _simulate_rows() -> list[dict]:
     import tbmdyn
 
@@ -130,7 +155,7 @@ def run() -> list[dict]:
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        return _kernel_rows() + _simulate_rows()
+        return [*_kernel_rows(), _product_ceiling_row(), *_simulate_rows()]
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ One module per group of commands; each registers its commands on :data:`tbmdyn.c
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 # Each module registers its commands on the app; --help lists them in this order.
@@ -35,16 +36,30 @@ from tbmdyn.cli.frame import STATE, app
 __all__ = ["app", "main"]
 
 
+def _interrupted_on_the_way_out(signum: int, frame) -> None:
+    sys.stderr.write("tbmdyn: error: interrupted\n")
+    sys.stderr.flush()
+    os._exit(128 + signum)
+
+
 def main() -> None:
     """Entry point of the ``tbmdyn`` script: SIGINT/SIGTERM end a command with 130/143, one line."""
     try:
-        from tbmdyn.files import command_line_process
-        from tbmdyn.runtime import single_thread_blas_env
+        try:
+            from tbmdyn.files import command_line_process
+            from tbmdyn.runtime import single_thread_blas_env
 
-        single_thread_blas_env()  # before numpy loads: reproducible numbers (tbmdyn.runtime)
-        STATE["main"] = True
-        command_line_process(debug=bool(os.environ.get("TBMDYN_DEBUG")))
-        app()
+            single_thread_blas_env()  # before numpy loads: reproducible numbers (tbmdyn.runtime)
+            STATE["main"] = True
+            command_line_process(debug=bool(os.environ.get("TBMDYN_DEBUG")))
+            app()
+        finally:
+            # The command is over and its outputs are settled; its exit status is on its way out
+            # through runpy and the interpreter's finalization, where an interrupt raised as an
+            # exception would replace it (seen: a silent death by SIGINT, exit -2, the output
+            # complete). From here a signal ends the process at once, with its line.
+            signal.signal(signal.SIGINT, _interrupted_on_the_way_out)
+            signal.signal(signal.SIGTERM, _interrupted_on_the_way_out)
     except KeyboardInterrupt as exc:  # while starting or while typer builds the command: nothing written
         sys.stderr.write("tbmdyn: error: interrupted\n")
         sys.stderr.flush()
