@@ -12,6 +12,8 @@ caller while the work is still held. A blocked thread is released after ``HOLD``
 a regression fails (the interrupt arrives only after the release) instead of hanging the suite.
 """
 
+import contextlib
+import signal
 import threading
 
 import pytest
@@ -73,3 +75,67 @@ def test_an_interrupt_does_not_wait_for_the_filter_thread(tbm, monkeypatch):
     assert not released.is_set(), "the interrupt waited for the filter thread's block in flight"
     released.set()
 
+
+
+@pytest.fixture
+def swallowed_interrupt():
+    """tbmdyn's handlers, and a SIGINT already handled by them and then swallowed (as C code or a
+    library's ``except Exception`` does): pending, but no longer raising by itself."""
+    from tbmdyn.files import clear_interrupt, install_signal_handlers, interrupt_pending
+
+    saved = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    install_signal_handlers()
+    try:
+        with contextlib.suppress(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+        assert interrupt_pending()
+        yield
+    finally:
+        clear_interrupt()
+        signal.signal(signal.SIGINT, saved[0])
+        signal.signal(signal.SIGTERM, saved[1])
+
+
+def waiting_on_a_lock_we_hold():
+    """A thread that waits (up to HOLD s) for a lock this thread holds: the hang of run 9 of the
+    SIGINT loop (the writer's import thread on the import lock the interrupt left held)."""
+    lock = threading.Lock()
+    lock.acquire()
+    thread = threading.Thread(target=lambda: lock.acquire(timeout=HOLD), daemon=True)
+    thread.start()
+    return lock, thread
+
+
+def test_a_swallowed_interrupt_ends_a_join(swallowed_interrupt):
+    from tbmdyn.files import join_or_interrupt
+
+    lock, thread = waiting_on_a_lock_we_hold()
+    with pytest.raises(KeyboardInterrupt):
+        join_or_interrupt(thread)
+    assert thread.is_alive(), "the interrupt waited for the thread"
+    lock.release()
+
+
+def test_a_swallowed_interrupt_ends_a_wait_for_a_result(swallowed_interrupt):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tbmdyn.files import result_or_interrupt
+
+    lock = threading.Lock()
+    lock.acquire()
+    pool = ThreadPoolExecutor(max_workers=1)
+    job = pool.submit(lock.acquire, timeout=HOLD)
+    with pytest.raises(KeyboardInterrupt):
+        result_or_interrupt(job)
+    assert not job.done(), "the interrupt waited for the job"
+    lock.release()
+    pool.shutdown(wait=True)
+
+
+def test_without_an_interrupt_the_wait_returns_the_result():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tbmdyn.files import result_or_interrupt
+
+    with ThreadPoolExecutor(max_workers=1) as pool:  # a result slower than the polling interval
+        assert result_or_interrupt(pool.submit(lambda: threading.Event().wait(0.6) or 42), poll=0.1) == 42

@@ -28,6 +28,10 @@ from types import TracebackType
 
 from tbmdyn.errors import InputError, Interrupted
 
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (the program's start-up)
+if TYPE_CHECKING:
+    from concurrent.futures import Future
+
 MAX_INPUT_BYTES = 16 * 1024**2
 """Largest machine file or CSV input read (16 MiB)."""
 FREE_SPACE_MARGIN = 1.05
@@ -105,6 +109,27 @@ def clear_interrupt() -> int | None:
     signum = _SIGNALS["pending"]
     _SIGNALS["pending"] = None
     return signum
+
+
+def result_or_interrupt(future: Future, poll: float = 0.25) -> object:
+    """``future.result()``, raising a pending interrupt while it waits.
+
+    An interrupt that C code swallowed (or that a library's ``except Exception`` took as the
+    RuntimeError Python 3.11 wraps it in) does not break a wait; and the work waited for may be
+    stuck on a lock the interrupt left held in this thread (the import lock, numba's compiler
+    lock). Checking every ``poll`` seconds ends such a wait with the interrupt instead of a hang."""
+    while True:
+        try:
+            return future.result(timeout=poll)
+        except TimeoutError:  # (concurrent.futures.TimeoutError is this builtin from Python 3.11)
+            check_interrupt()
+
+
+def join_or_interrupt(thread: threading.Thread, poll: float = 0.25) -> None:
+    """``thread.join()``, raising a pending interrupt while it waits (:func:`result_or_interrupt`)."""
+    while thread.is_alive():
+        thread.join(poll)
+        check_interrupt()
 
 
 @contextlib.contextmanager

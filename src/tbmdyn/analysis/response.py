@@ -28,6 +28,7 @@ from tbmdyn.analysis.link_data import LinkHistory, link_probe, select_link_loads
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch, integrate_seeds
 from tbmdyn.analysis.response_data import ResponseResult
 from tbmdyn.errors import InputError
+from tbmdyn.files import result_or_interrupt
 from tbmdyn.model.labels import motor_dofs
 from tbmdyn.model.system import strain_energy_damping
 from tbmdyn.model.tbm import TBMModel
@@ -340,10 +341,10 @@ class _Prefetched:
     def __call__(self, i_start: int, i_stop: int) -> np.ndarray:
         pending, self._pending = self._pending, None
         if pending is not None and pending[:2] == (i_start, i_stop):
-            rows = pending[2].result()
+            rows = result_or_interrupt(pending[2])
         else:
             if pending is not None:
-                pending[2].result()  # keep the call order of the wrapped force
+                result_or_interrupt(pending[2])  # keep the call order of the wrapped force
             rows = self._force(i_start, i_stop)
         if i_stop < self._total:
             nxt = (i_stop, min(self._total, i_stop + (i_stop - i_start)))

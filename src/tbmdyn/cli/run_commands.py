@@ -22,6 +22,7 @@ from tbmdyn.cli_output import (
     print_sweep,
 )
 from tbmdyn.errors import InputError, check_seed
+from tbmdyn.files import join_or_interrupt
 
 
 @app.command()
@@ -122,7 +123,7 @@ def simulate(output: Annotated[Path, typer.Option("--output", "-o", help="NetCDF
         result = api.simulate(tbm, duration=duration, dt=dt, seed=seed, output_every=output_every,
                               save_forces=save_forces, force_dt=force_dt, on_progress=advance,
                               save_links=patterns, save_accelerations=save_accelerations)
-    importer.join()
+    join_or_interrupt(importer)  # (a pending interrupt ends the wait: the thread may wait on a lock it left)
     result.to_netcdf(output, precision="double" if double else "single", legacy=legacy_variables)
     table = result.body_summary_table(transient, units="display")  # the printed table: mm, mrad
     if summary_json is not None:  # the file: SI, each row's unit named

@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from tbmdyn.files import result_or_interrupt
+
 ATTENUATION_DB = 120.0
 PASS_FRACTION = 0.4
 """Pass-band edge as a fraction of the output rate; the stop band starts at ``1 - PASS_FRACTION``."""
@@ -368,7 +370,7 @@ class DecimationPipeline:
         """The buffers the kernel writes next (their previous block is filtered by then)."""
         job, self._pending[self._turn] = self._pending[self._turn], None
         if job is not None:
-            job.result()
+            result_or_interrupt(job)
         return self._sets[self._turn]
 
     def submit(self, rows: int) -> None:
@@ -384,7 +386,7 @@ class DecimationPipeline:
             job = self._pending[(self._turn + k) % len(self._sets)]  # oldest first
             self._pending[(self._turn + k) % len(self._sets)] = None
             if job is not None:
-                job.result()
+                result_or_interrupt(job)
 
     def close(self) -> None:
         """Stop the worker after its last block (also on an error: nothing writes afterwards)."""
