@@ -25,13 +25,11 @@ from tbmdyn.excitation.loads import make_loads
 NOT_LOADED = ("pandas", "xarray", "dask", "distributed", "pint", "plotly", "matplotlib")
 
 PROBE = """
-import json, runpy, sys
+import atexit, json, runpy, sys
+# an exit function: the command ends the process after its exit functions, without the teardown
+atexit.register(lambda: print(json.dumps({"modules": sorted(sys.modules)}), flush=True))
 sys.argv = ["tbmdyn", "simulate", "-o", sys.argv[1], "--duration", "0.05", "--summary-json", sys.argv[2]]
-try:
-    runpy.run_module("tbmdyn", run_name="__main__")
-except SystemExit as exc:
-    code = exc.code
-print(json.dumps({"code": code, "modules": sorted(sys.modules)}))
+runpy.run_module("tbmdyn", run_name="__main__")
 """
 
 
@@ -40,7 +38,6 @@ def test_simulate_does_not_load_the_other_commands_libraries(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     doc = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert doc["code"] in (0, None)
     modules = set(doc["modules"])
     loaded = sorted(m for m in modules if m.split(".")[0] in NOT_LOADED)
     assert not loaded, loaded
