@@ -47,8 +47,8 @@ from tbmdyn.errors import InputError
 from tbmdyn.measurement.sensors import SensorSet, observation_matrix
 from tbmdyn.model.tbm import TBMModel
 
-__all__ = ["ModalSystem", "Observability", "fisher_bound", "group_modes", "load_spectrum", "modal_system",
-           "observability"]
+__all__ = ["ModalSystem", "Observability", "ShapeBound", "complement", "expected_mac", "fisher_bound", "group_modes",
+           "load_spectrum", "modal_system", "observability", "observability_reason", "sensor_shapes", "shape_bound"]
 
 GROUP_TOLERANCE = 1e-4
 """Relative frequency difference below which two modes count as one repeated frequency (as in
@@ -95,7 +95,7 @@ class ModalSystem:
         """Per group, True unless its response to the inputs is zero to rounding (1e-9 of the largest)."""
         return self.reach >= 1e-9 * max(float(self.reach.max()), 1e-300)
 
-    def _gain(self, f_hz: np.ndarray) -> np.ndarray:
+    def gain(self, f_hz: np.ndarray) -> np.ndarray:
         iw = 2j * math.pi * np.asarray(f_hz, float)
         return iw[:, None, None] ** self.derivative[None, :, None]  # (bins, sensors, 1)
 
@@ -122,7 +122,7 @@ class ModalSystem:
         if not real:  # the conjugate poles: the response of a real system is real
             cp = np.conj(dl)[None, :] / (iw[:, None] - np.conj(lg)[None, :]) ** power
             term = term + np.einsum("sr,br,rm->bsm", np.conj(out), cp, np.conj(P))
-        return term * self._gain(f_hz)
+        return term * self.gain(f_hz)
 
     def total(self, f_hz: np.ndarray) -> np.ndarray:
         """(bins, sensors, inputs) the transfer of the whole system by direct solution
@@ -131,7 +131,7 @@ class ModalSystem:
         out = np.empty((len(w), self.obs.shape[0], self.inputs.shape[1]), complex)
         for i, wi in enumerate(w):
             out[i] = self.obs @ np.linalg.solve(self.K - wi * wi * self.M + 1j * wi * self.C, self.inputs)
-        return out * self._gain(f_hz)
+        return out * self.gain(f_hz)
 
 
 def modal_system(M: np.ndarray, C: np.ndarray, K: np.ndarray, obs: np.ndarray, derivative: Sequence[int],
@@ -196,9 +196,49 @@ def _interp_csd(freq: np.ndarray, csd: np.ndarray, f_new: np.ndarray) -> np.ndar
     return (re + 1j * im).reshape(len(f_new), *csd.shape[1:])
 
 
+def _window(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np.ndarray, noise_psd: np.ndarray,
+            bins: int, half_widths: float):
+    """The bins about group ``g``, the loads' and the sensors' spectral matrices there, the whole
+    transfer and the excited groups whose half-power bands lie within two bandwidths of ``g``'s
+    (``g`` first)."""
+    f0, z0 = float(system.natural_hz[g]), float(system.damping[g])
+    half = max(z0, 1e-4) * f0
+    fw = np.linspace(max(f0 - half_widths * half, 1e-3 * f0), f0 + half_widths * half, bins)
+    Sff = _interp_csd(load_freq, load_csd, fw)
+    H = system.total(fw)
+    S = H @ Sff @ np.conj(np.swapaxes(H, 1, 2)) + np.diag(np.asarray(noise_psd, float))[None]
+    exc = system.excited
+    near = [h for h in range(len(system.natural_hz)) if exc[h] and system.damping[h] < 1.0
+            and abs(system.natural_hz[h] - f0) <= 2.0 * (half + system.damping[h] * system.natural_hz[h])]
+    return fw, Sff, H, S, [g] + [h for h in near if h != g]
+
+
+def _spectrum_change(dH: np.ndarray, Sff: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """``dS = dH S_FF H^H + H S_FF dH^H`` (bins, sensors, sensors)."""
+    dS = dH @ Sff @ np.conj(np.swapaxes(H, 1, 2))
+    return dS + np.conj(np.swapaxes(dS, 1, 2))
+
+
+def _information(S: np.ndarray, dS: Sequence[np.ndarray], duration_s: float, df: float) -> np.ndarray:
+    """The Whittle information ``T df sum_k tr(S_k^-1 dS_a S_k^-1 dS_b)`` of the changes ``dS``."""
+    X = np.array([np.linalg.solve(S, d) for d in dS])  # (p, bins, m, m)
+    A = X.reshape(len(X), -1)
+    B = np.swapaxes(X, 2, 3).reshape(len(X), -1)
+    F = duration_s * df * np.real(A @ B.T)
+    return 0.5 * (F + F.T)
+
+
+def _covariance(F: np.ndarray) -> np.ndarray:
+    """``F^-1`` (a pseudo-inverse in the directions with no information, after scaling ``F`` to a
+    unit diagonal so that parameters of any unit weigh alike)."""
+    d = np.sqrt(np.maximum(np.diag(F), 1e-300))
+    return np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
+
+
 def fisher_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np.ndarray, noise_psd: np.ndarray,
                  duration_s: float, *, bins: int = 400, half_widths: float = 6.0) -> tuple[float, float, list[int]]:
-    """Cramér-Rao bound of group ``g``'s natural frequency from a record of ``duration_s``.
+    """Cramér-Rao bound of group ``g``'s natural frequency from a record of ``duration_s``, the
+    sensor shapes taken as known.
 
     The Whittle information ``T sum tr(S^-1 dS_a S^-1 dS_b) df`` over ``bins`` bins spanning
     ``half_widths`` half-power half-widths either side of the group, for the natural frequency,
@@ -206,30 +246,14 @@ def fisher_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: n
     within two bandwidths of its own (module docstring). ``noise_psd`` (sensors,) one-sided,
     per channel. Returns ``(relative 1-sigma bound of f_g, snr, neighbour groups)``: ``snr`` is
     ``sum_i P_i / (N_i 2 zeta f)``, the group's power ``P_i`` in its half-power band over the noise.
+    :func:`shape_bound` counts the shapes and the modal forces as unknown too.
     """
     f0, z0 = float(system.natural_hz[g]), float(system.damping[g])
     half = max(z0, 1e-4) * f0
-    fw = np.linspace(max(f0 - half_widths * half, 1e-3 * f0), f0 + half_widths * half, bins)
+    fw, Sff, H, S, near = _window(system, g, load_freq, load_csd, noise_psd, bins, half_widths)
     df = float(fw[1] - fw[0])
-    Sff = _interp_csd(load_freq, load_csd, fw)
-    H = system.total(fw)
-    N = np.diag(np.asarray(noise_psd, float))
-    S = H @ Sff @ np.conj(np.swapaxes(H, 1, 2)) + N[None]
-    exc = system.excited
-    near = [h for h in range(len(system.natural_hz)) if exc[h] and system.damping[h] < 1.0
-            and abs(system.natural_hz[h] - f0) <= 2.0 * (half + system.damping[h] * system.natural_hz[h])]
-    near = [g] + [h for h in near if h != g]
-    X = []
-    for h in near:
-        for what in ("f", "zeta", "H"):
-            dH = system.transfer(h, fw, what)
-            dS = dH @ Sff @ np.conj(np.swapaxes(H, 1, 2))
-            dS = dS + np.conj(np.swapaxes(dS, 1, 2))
-            X.append(np.linalg.solve(S, dS))
-    F = np.empty((len(X), len(X)))
-    for a in range(len(X)):
-        for b in range(a, len(X)):
-            F[a, b] = F[b, a] = duration_s * df * float(np.real(np.einsum("kij,kji->", X[a], X[b])))
+    dS = [_spectrum_change(system.transfer(h, fw, what), Sff, H) for h in near for what in ("f", "zeta", "H")]
+    F = _information(S, dS, duration_s, df)
     # the information on f_g left after the other parameters are estimated too (Schur complement);
     # none (a node at every sensor) is an infinite bound
     info = float(F[0, 0] - F[0, 1:] @ np.linalg.pinv(F[1:, 1:], rcond=1e-12, hermitian=True) @ F[1:, 0])
@@ -243,14 +267,161 @@ def fisher_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: n
 
 
 @dataclass(frozen=True)
+class ShapeBound:
+    """:func:`shape_bound` of one group: what an unbiased estimate that knows neither the shapes
+    nor the modal forces nor the noise levels can reach.
+
+    ``crb`` relative 1-sigma bound of the natural frequency; ``mac_loss`` per member mode, the
+    first-order expected MAC loss ``tr(Cov(delta_perp)) / |phi|^2``; ``expected_mac`` per member,
+    ``E[1 / (1 + |delta_perp|^2 / |phi|^2)]`` for Gaussian errors of the bound's covariance (an
+    upper bound of the expected MAC of any unbiased estimate, docs/model.md §17); ``near`` the
+    groups fitted together (``g`` first); ``parameters`` the size of the information matrix.
+    """
+
+    crb: float
+    mac_loss: np.ndarray
+    expected_mac: np.ndarray
+    near: list[int]
+    parameters: int
+
+
+def sensor_shapes(system: ModalSystem, g: int) -> np.ndarray:
+    """(sensors, modes of ``g``) the group's shapes in each sensor's quantity, ``obs psi lambda^k``
+    (the shapes :func:`tbmdyn.analysis.compare.model_modes` compares)."""
+    return system.out[g] * system.lam[g][None, :] ** system.derivative[:, None]
+
+
+def complement(shapes: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """(sensors, sensors - rank) an orthonormal basis of the complement of the span of ``shapes``."""
+    U, s, _ = np.linalg.svd(shapes, full_matrices=True)
+    rank = int(np.sum(s > rtol * max(float(s.max(initial=0.0)), 1e-300)))
+    return U[:, rank:]
+
+
+def _shape_change(system: ModalSystem, g: int, r: int, u: np.ndarray, fw: np.ndarray) -> np.ndarray:
+    """(bins, sensors, inputs) ``dH`` of a change ``u`` (sensors, complex) of member ``r``'s sensor
+    shape ``obs psi lambda^k`` (its conjugate pole's shape changes by ``conj(u)``)."""
+    iw = 2j * math.pi * fw
+    lam = system.lam[g][r]
+    du = u / lam ** system.derivative  # the change of obs psi
+    p = system.participation[g][r]
+    term = du[None, :, None] * p[None, None, :] / (iw - lam)[:, None, None]
+    if abs(lam.imag) > 1e-12 * abs(lam):
+        term = term + np.conj(du)[None, :, None] * np.conj(p)[None, None, :] / (iw - np.conj(lam))[:, None, None]
+    return term * system.gain(fw)
+
+
+def _modal_columns(system: ModalSystem, groups: Sequence[int], fw: np.ndarray) -> np.ndarray:
+    """(bins, sensors, 2 n) ``c_a = (i w)^k obs psi_a / (i w - lambda_a)`` over the members of
+    ``groups`` and their conjugate poles: ``S`` changes by ``C dQ C^H`` with the modal forces."""
+    iw = 2j * math.pi * fw
+    cols = []
+    for h in groups:
+        for lam, out in zip(system.lam[h], system.out[h].T, strict=True):
+            cols.append(out[None, :] / (iw - lam)[:, None])
+            cols.append(np.conj(out)[None, :] / (iw - np.conj(lam))[:, None])
+    return np.stack(cols, axis=2) * system.gain(fw)[:, :, :1]
+
+
+def _force_changes(C: np.ndarray) -> list[np.ndarray]:
+    """``C E C^H`` for a real basis ``E`` of the Hermitian matrices (the modal-force matrix's entries)."""
+    out = []
+    na = C.shape[2]
+    for a in range(na):
+        for b in range(a, na):
+            outer = C[:, :, a, None] * np.conj(C[:, None, :, b])
+            if a == b:
+                out.append(outer)
+            else:
+                out.append(outer + np.conj(np.swapaxes(outer, 1, 2)))
+                out.append(1j * (outer - np.conj(np.swapaxes(outer, 1, 2))))
+    return out
+
+
+def expected_mac(mac_covariance: np.ndarray) -> float:
+    """``E[1 / (1 + z^T z)]`` for ``z ~ N(0, mac_covariance)``: the expected MAC of an estimate whose
+    error off the true shape, in units of its norm, has that covariance.
+
+    With ``mu_j`` the eigenvalues, ``z^T z = sum mu_j chi^2_1`` and
+    ``E[1 / (1 + X)] = int_0^inf exp(-t) prod_j (1 + 2 t mu_j)^(-1/2) dt``.
+    """
+    from scipy.integrate import quad
+
+    mu = np.clip(np.linalg.eigvalsh(0.5 * (mac_covariance + mac_covariance.T)), 0.0, None)
+    if not len(mu) or float(mu.max()) == 0.0:
+        return 1.0
+    if not np.isfinite(mu).all():
+        return 0.0
+    value, _ = quad(lambda t: math.exp(-t - 0.5 * float(np.sum(np.log1p(2.0 * t * mu)))), 0.0, np.inf,
+                    limit=200, epsabs=1e-10, epsrel=1e-8)
+    return float(value)
+
+
+def shape_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np.ndarray, noise_psd: np.ndarray,
+                duration_s: float, *, bins: int = 400, half_widths: float = 6.0,
+                shapes_known: bool = False, noise_known: bool = False) -> ShapeBound:
+    """Cramér-Rao bounds of group ``g``'s frequency and shapes when the shapes, the modal forces and
+    the noise levels are unknown as well (docs/model.md §17, "Observable").
+
+    The parameters, for ``g`` and every excited group whose half-power band lies within two
+    bandwidths of its own: natural frequency and damping ratio per group; per member mode the
+    change of its sensor shape ``phi = obs psi lambda^k`` off the span of its group's shapes
+    (real and imaginary parts on an orthonormal basis of the complement, the part along the span
+    being a modal force's); a constant Hermitian change ``dQ`` of the modal-force matrix over the
+    poles and their conjugates (``dS = C dQ C^H``, the input spectral level and the forces'
+    coherence); the noise level of each channel. ``shapes_known`` leaves the shapes out,
+    ``noise_known`` the noise levels (limits that tests check against closed forms).
+
+    Returns
+    -------
+    ShapeBound
+        The relative 1-sigma bound of ``f_g``, and per member of ``g`` the expected MAC loss (first
+        order) and the upper bound of the expected MAC.
+    """
+    fw, Sff, H, S, near = _window(system, g, load_freq, load_csd, noise_psd, bins, half_widths)
+    df = float(fw[1] - fw[0])
+    dS = [_spectrum_change(system.transfer(h, fw, what), Sff, H) for h in near for what in ("f", "zeta")]
+    blocks = []  # (member of g, slice of its shape coordinates)
+    for h in near if not shapes_known else []:
+        basis = complement(sensor_shapes(system, h))
+        for r in range(len(system.lam[h])):
+            start = len(dS)
+            for j in range(basis.shape[1]):
+                for unit in (1.0, 1j):
+                    dS.append(_spectrum_change(_shape_change(system, h, r, unit * basis[:, j], fw), Sff, H))
+            if h == g:
+                blocks.append(slice(start, len(dS)))
+    dS += _force_changes(_modal_columns(system, near, fw))
+    noise = np.asarray(noise_psd, float)
+    for i in range(0 if noise_known else len(noise)):
+        e = np.zeros((len(noise), len(noise)))
+        e[i, i] = noise[i]
+        dS.append(np.broadcast_to(e, S.shape))
+    cov = _covariance(_information(S, dS, duration_s, df))
+    f0 = float(system.natural_hz[g])
+    crb = math.sqrt(max(float(cov[0, 0]), 0.0)) / f0 if np.isfinite(cov[0, 0]) else math.inf
+    norms = np.linalg.norm(sensor_shapes(system, g), axis=0) ** 2
+    if shapes_known:
+        loss, mac = np.zeros(len(norms)), np.ones(len(norms))
+    else:
+        loss = np.array([float(np.trace(cov[b, b])) / n for b, n in zip(blocks, norms, strict=True)])
+        mac = np.array([expected_mac(cov[b, b] / n) for b, n in zip(blocks, norms, strict=True)])
+    return ShapeBound(crb=crb, mac_loss=loss, expected_mac=mac, near=near, parameters=len(dS))
+
+
+@dataclass(frozen=True)
 class Observability:
     """Per model mode group in the band: whether a record can identify it (module docstring).
 
     Arrays over the groups: ``frequency_hz`` (natural), ``damping_ratio``, ``excited`` (the loads
-    move it), ``crb`` (relative 1-sigma Cramér-Rao bound of its frequency; NaN when not excited),
+    move it), ``crb`` (relative 1-sigma Cramér-Rao bound of its frequency with the shapes, the modal
+    forces and the noise levels unknown, :func:`shape_bound`; NaN when not excited),
+    ``crb_known_shapes`` (the same with the shapes known, :func:`fisher_bound`), ``expected_mac``
+    (the upper bound of the expected MAC of its shape, the best member of a repeated group),
     ``snr`` (its half-power-band power over the noise there, summed over the channels),
-    ``observable`` (``confidence * crb <= tolerance``), ``labels`` (1-based numbers among the
-    band's modes, as in :func:`tbmdyn.analysis.compare.model_modes`).
+    ``observable`` (``confidence * crb <= tolerance`` and ``expected_mac >= mac_required``),
+    ``reasons`` (why not: the bound that fails, "" when observable), ``labels`` (1-based numbers
+    among the band's modes, as in :func:`tbmdyn.analysis.compare.model_modes`).
     """
 
     frequency_hz: np.ndarray
@@ -266,6 +437,10 @@ class Observability:
     noise: float
     tolerance: float = 0.01
     confidence: float = 3.0
+    crb_known_shapes: np.ndarray | None = None
+    expected_mac: np.ndarray | None = None
+    reasons: tuple[str, ...] = ()
+    mac_required: float = 0.9
 
     def at(self, frequency_hz: float) -> int | None:
         """The group whose natural frequency is ``frequency_hz`` (to 1e-6 relative), or None."""
@@ -275,15 +450,22 @@ class Observability:
         return i if abs(self.frequency_hz[i] / frequency_hz - 1.0) <= 1e-6 else None
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row per group: mode, frequency, damping, excited, crb, snr, observable."""
+        """One row per group: mode, frequency, damping, excited, crb, crb_known_shapes, expected_mac,
+        snr, observable, reason."""
+        n = len(self.labels)
+        nan = np.full(n, math.nan)
         return pd.DataFrame({"model_mode": list(self.labels), "model_hz": self.frequency_hz,
                              "model_damping": self.damping_ratio, "excited": self.excited, "crb": self.crb,
-                             "snr": self.snr, "observable": self.observable})
+                             "crb_known_shapes": nan if self.crb_known_shapes is None else self.crb_known_shapes,
+                             "expected_mac": nan if self.expected_mac is None else self.expected_mac,
+                             "snr": self.snr, "observable": self.observable,
+                             "reason": list(self.reasons) if self.reasons else [""] * n})
 
 
 def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sample_rate_hz: float,
                   channel_rms: Sequence[float], noise: float = 0.05, band_hz: tuple[float, float] = (2.0, 100.0),
-                  tolerance: float = 0.01, confidence: float = 3.0, load_seconds: float = 120.0) -> Observability:
+                  tolerance: float = 0.01, confidence: float = 3.0, mac_required: float = 0.9,
+                  load_seconds: float = 120.0) -> Observability:
     """Which of ``tbm``'s mode groups in ``band_hz`` a record of ``duration_s`` on ``sensors``
     can identify within ``tolerance`` (module docstring), from the model alone.
 
@@ -306,14 +488,17 @@ def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sampl
     band_hz : (float, float)
         The modes looked at, Hz.
     tolerance, confidence : float
-        Observable when ``confidence * crb <= tolerance``.
+        The frequency is determined when ``confidence * crb <= tolerance``.
+    mac_required : float
+        The shape is determined when the bound's expected MAC reaches it (the issue's 0.9).
     load_seconds : float
         Seconds of the load model behind its spectrum (0.125 Hz Welch resolution).
 
     Returns
     -------
     Observability
-        Per group: excited, Cramér-Rao bound of the frequency, SNR, observable.
+        Per group: excited, Cramér-Rao bounds of the frequency (shapes unknown and known), the
+        expected MAC, SNR, observable and the reason when not.
 
     Examples
     --------
@@ -345,18 +530,44 @@ def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sampl
     noise_psd = (np.maximum(noise, 1e-6) * np.maximum(rms, 1e-300)) ** 2 / (0.5 * sample_rate_hz)
     inband = [g for g in range(len(system.natural_hz)) if band_hz[0] <= system.natural_hz[g] <= band_hz[1]
               and system.damping[g] < 1.0]
-    crb, snr = np.full(len(inband), math.nan), np.zeros(len(inband))
+    crb, known, mac = (np.full(len(inband), math.nan) for _ in range(3))
+    snr = np.zeros(len(inband))
     for i, g in enumerate(inband):
         if system.excited[g]:
-            crb[i], snr[i], _ = fisher_bound(system, g, freq, csd, noise_psd, duration_s)
+            known[i], snr[i], _ = fisher_bound(system, g, freq, csd, noise_psd, duration_s)
+            bound = shape_bound(system, g, freq, csd, noise_psd, duration_s)
+            crb[i], mac[i] = bound.crb, float(np.max(bound.expected_mac))
     labels, k = [], 0
     for g in inband:
         m = len(system.lam[g])
         labels.append(f"{k + 1}" if m == 1 else f"{k + 1}-{k + m}")
         k += m
     exc = system.excited[inband]
+    reasons = tuple(observability_reason(bool(e), c, a, tolerance=tolerance, confidence=confidence,
+                                         mac_required=mac_required) for e, c, a in zip(exc, crb, mac, strict=True))
     return Observability(frequency_hz=system.natural_hz[inband], damping_ratio=system.damping[inband], excited=exc,
-                         crb=crb, snr=snr, observable=exc & (confidence * np.nan_to_num(crb, nan=np.inf) <= tolerance),
+                         crb=crb, snr=snr, observable=np.array([not r for r in reasons], bool),
                          labels=tuple(labels), channels=tuple(s.channel for s in motion), duration_s=float(duration_s),
                          sample_rate_hz=float(sample_rate_hz), noise=float(noise), tolerance=tolerance,
-                         confidence=confidence)
+                         confidence=confidence, crb_known_shapes=known, expected_mac=mac, reasons=reasons,
+                         mac_required=mac_required)
+
+
+def observability_reason(excited: bool, crb: float, mac: float, *, tolerance: float = 0.01, confidence: float = 3.0,
+                         mac_required: float = 0.9) -> str:
+    """Why a group is not observable, naming the bound that fails ("" when it is observable).
+
+    >>> observability_reason(True, 0.0007, 0.62)
+    'shape not determined: expected MAC <= 0.62'
+    >>> observability_reason(True, 0.005, 0.95)
+    'frequency not determined: 3 sigma_f / f = 1.50 % > 1 %'
+    """
+    if not excited:
+        return "not excited"
+    why = []
+    if not confidence * crb <= tolerance:  # NaN or infinite: not determined
+        why.append(f"frequency not determined: {confidence:g} sigma_f / f = {100 * confidence * crb:.2f} % "
+                   f"> {100 * tolerance:g} %")
+    if not mac >= mac_required:
+        why.append(f"shape not determined: expected MAC <= {mac:.2f}")
+    return "; ".join(why)
