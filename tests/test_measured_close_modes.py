@@ -104,17 +104,22 @@ def machine_table():
 
 def test_default_machine_the_weak_motor_modes_are_observable_by_the_twelve_sensors(machine_table):
     """The twelve default channels over 10 minutes at 1 kHz with 5 % noise: the motor groups 1
-    and 2 (under 1 % of their shape on the loaded DOFs) are excited and within reach, 3-7 is not
-    excited; an axial accelerometer alone cannot see a motor mode (their axial motion is nil)."""
+    and 2 (under 1 % of their shape on the loaded DOFs) are excited and their frequencies within
+    reach, 3-7 is not excited; an axial accelerometer alone cannot see a motor mode (their axial
+    motion is nil). Their shapes are not determined on the default machine (8.82 and 8.88 Hz):
+    the bound with the shapes unknown expects MAC <= 0.876 and 0.891 (tests/test_observability_bound.py)."""
     tbm, _, rms = machine_table
     twelve = load_sensors(SENSORS)
     obs = observability(tbm, twelve, duration_s=600.0, sample_rate_hz=1000.0, channel_rms=rms[:12],
                         band_hz=(5.0, 20.0), load_seconds=20.0)
     t = obs.to_pandas().set_index("model_mode")
     assert list(t.index[:3]) == ["1", "2", "3-7"]
-    assert bool(t.loc["1", "observable"]) and bool(t.loc["2", "observable"])
+    for g in ("1", "2"):
+        assert t.loc[g, "crb_known_shapes"] < t.loc[g, "crb"] < 0.01 / 3
+        assert not bool(t.loc[g, "observable"]) and t.loc[g, "expected_mac"] < 0.9
+        assert t.loc[g, "reason"].startswith("shape not determined: expected MAC <= 0.")
+    assert bool(t.loc["8", "observable"]) and t.loc["8", "expected_mac"] > 0.999
     assert not bool(t.loc["3-7", "excited"]) and not bool(t.loc["3-7", "observable"])
-    assert t.loc["1", "crb"] < 0.01 / 3 and t.loc["2", "crb"] < 0.01 / 3
     axial = sensors_from_dict({"sensor": [{"channel": "Z", "quantity": "acceleration", "unit": "m/s^2",
                                            "dof": "center.z"}]})
     z = observability(tbm, axial, duration_s=600.0, sample_rate_hz=1000.0, channel_rms=[rms[2]],

@@ -48,7 +48,8 @@ from tbmdyn.measurement.sensors import SensorSet, observation_matrix
 from tbmdyn.model.tbm import TBMModel
 
 __all__ = ["ModalSystem", "Observability", "ShapeBound", "complement", "expected_mac", "fisher_bound", "group_modes",
-           "load_spectrum", "modal_system", "observability", "observability_reason", "sensor_shapes", "shape_bound"]
+           "load_spectrum", "modal_system", "observability", "observability_reason", "sensor_shapes", "shape_bound",
+           "status_with_reason"]
 
 GROUP_TOLERANCE = 1e-4
 """Relative frequency difference below which two modes count as one repeated frequency (as in
@@ -571,3 +572,16 @@ def observability_reason(excited: bool, crb: float, mac: float, *, tolerance: fl
     if not mac >= mac_required:
         why.append(f"shape not determined: expected MAC <= {mac:.2f}")
     return "; ".join(why)
+
+
+def status_with_reason(status: str, frequency_hz: float, observability: Observability | None) -> str:
+    """A comparison's ``status`` of the group at ``frequency_hz``, "not observable" with the reason
+    of ``observability`` in parentheses (the bound that fails).
+
+    >>> status_with_reason("identified", 9.35, None)
+    'identified'
+    """
+    if status != "not observable" or observability is None or not observability.reasons:
+        return status
+    k = observability.at(frequency_hz)
+    return status if k is None or not observability.reasons[k] else f"{status} ({observability.reasons[k]})"

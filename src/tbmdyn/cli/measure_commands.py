@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from tbmdyn.analysis.observability import status_with_reason
 from tbmdyn.cli.frame import ConfigOpt, JsonOpt, SetOpt, app, guarded, machine_from_options
 from tbmdyn.cli_output import dumps, make_console
 from tbmdyn.errors import InputError
@@ -119,7 +120,7 @@ def compare(measured: MeasuredOpt, sensors: SensorsOpt,
             found = r.identified_hz == r.identified_hz
             t.add_row(r.model_mode, f"{r.model_hz:.3f}", f"{r.identified_hz:.3f}" if found else "-",
                       f"{r.difference:+.2%}" if found else "-", f"{r.mac:.3f}" if found else "-",
-                      r.status)
+                      status_with_reason(r.status, r.model_hz, mc.observability))
         console.print(t)
         harm = ", ".join(f"{h.frequency_hz:.2f} Hz ({h.harmonic})" for h in mc.identification.harmonics)
         console.print(f"harmonics, not modes: {harm or 'none'}")

@@ -307,9 +307,14 @@ class ObservabilityRow(_Doc):
     model_damping: Number
     excited: bool = Field(description="the machine's cutting loads reach the group")
     crb: Number = Field(
-        description="relative 1-sigma Cramér-Rao bound of its frequency, sigma_f / f (null: not excited)")
+        description="relative 1-sigma Cramér-Rao bound of its frequency, sigma_f / f, with the shapes, the modal "
+                    "forces and the noise levels unknown (null: not excited)")
+    crb_known_shapes: Number = Field(description="the same bound with the sensor shapes known")
+    expected_mac: Number = Field(
+        description="upper bound of the expected MAC of its identified shape (null: not excited)")
     snr: Number = Field(description="its half-power-band power over the noise there, summed over the channels")
-    observable: bool = Field(description="confidence x crb <= tolerance (docs/model.md §17)")
+    observable: bool = Field(description="confidence x crb <= tolerance and expected_mac >= 0.9 (docs/model.md §17)")
+    reason: str = Field(description="why not observable, naming the bound that fails ('' when observable)")
 
 
 class CompareDocument(_Doc):

@@ -11,6 +11,7 @@ import pandas as pd
 from tbmdyn.analysis.calibrate import Calibration
 from tbmdyn.analysis.figures.oma import spectra_figure
 from tbmdyn.analysis.measured import MeasuredComparison
+from tbmdyn.analysis.observability import status_with_reason
 from tbmdyn.report.html import Page, escape, fmt, html_table
 
 __all__ = ["measured_section"]
@@ -49,7 +50,8 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
          "difference", "MAC", "load share", "neighbour MAC", "status"],
         [[r.model_mode, f"{r.model_hz:.3f}", f"{r.model_damping:.2%}",
           _num(r.identified_hz, ".3f"), _num(r.identified_damping, ".2%"), _num(r.difference, "+.2%"),
-          _num(r.mac, ".3f"), _num(r.load_share, ".1e"), _num(r.neighbour_mac, ".2f"), r.status]
+          _num(r.mac, ".3f"), _num(r.load_share, ".1e"), _num(r.neighbour_mac, ".2f"),
+          status_with_reason(r.status, r.model_hz, mc.observability)]
          for r in table.itertuples()],
         table_id="model-vs-measured", caption="Model modes in the band and the identified mode paired by MAC",
         numeric=(1, 2, 3, 4, 5, 6, 7, 8)))
@@ -57,7 +59,9 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
         o = mc.observability
         seen = (f"<em>not observable</em>, no unbiased estimate from a record of this length with these "
                 f"sensors and {o.noise:.0%} noise can pin its frequency within {o.tolerance:.0%} "
-                f"({o.confidence:g}&nbsp;&sigma; Cram&eacute;r-Rao bound, table below); ")
+                f"({o.confidence:g}&nbsp;&sigma; Cram&eacute;r-Rao bound) or is expected to reach MAC "
+                f"{o.mac_required:g} with its shape (the shapes, modal forces and noise levels unknown; the "
+                f"reason names the bound, table below); ")
     else:
         seen = "<em>not observable</em>, no channel's value of its shape reaches 5 % of the largest; "
     parts.append("<p>Status: <em>not excited</em>, the group has no motion where the cutting loads act, so "
@@ -67,12 +71,16 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
     if mc.observability is not None:
         obs = mc.observability.to_pandas()
         obs_csv = page.csv(obs, "observability", index=False)
-        parts.append(html_table(["model mode", "model f (Hz)", "excited", "σ_f / f (Cramér-Rao)", "SNR", "observable"],
+        parts.append(html_table(["model mode", "model f (Hz)", "excited", "σ_f / f (Cramér-Rao)",
+                                 "σ_f / f (shapes known)", "expected MAC ≤", "SNR", "observable", "reason"],
                                 [[r.model_mode, f"{r.model_hz:.3f}", "yes" if r.excited else "no",
-                                  _num(r.crb, ".3%"), _num(r.snr, ".3g"), "yes" if r.observable else "no"]
+                                  _num(r.crb, ".3%"), _num(r.crb_known_shapes, ".3%"), _num(r.expected_mac, ".3f"),
+                                  _num(r.snr, ".3g"), "yes" if r.observable else "no", r.reason or "-"]
                                  for r in obs.itertuples()],
                                 table_id="observability", caption="What the record can show: the relative "
-                                "1-σ Cramér-Rao bound of each model group's frequency", numeric=(1, 3, 4)))
+                                "1-σ Cramér-Rao bound of each model group's frequency and the expected MAC of "
+                                "its shape, with the shapes, the modal forces and the noise levels unknown",
+                                numeric=(1, 3, 4, 5, 6)))
         parts.append(f'<p>Data: <a href="{escape(obs_csv)}">{escape(obs_csv)}</a> (docs/model.md §17).</p>')
     mac_csv = page.csv(pd.DataFrame(cmp_.mac), "mac_matrix")
     parts.append(page.figure(cmp_.plot(), "mac_matrix", "MAC of identified modes with the model's mode groups "

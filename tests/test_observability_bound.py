@@ -1,0 +1,143 @@
+"""The Cramér-Rao bound with the sensor shapes and the modal forces unknown (issue 16, docs/model.md §17).
+
+Each check has its answer written here, independent of the module:
+
+* a single mode seen by m channels with a real shape ``phi``, white force, equal white noise:
+  ``S = S0 |h|^2 phi phi^T + sigma^2 I``. A change ``delta u`` of the shape along a unit
+  ``u`` orthogonal to ``phi`` changes ``S`` by ``S0 (u phi^T x + phi u^T conj(x))`` (``x = g conj(h)``,
+  ``g`` the transfer of the changed residue, ``h`` itself for a real change), and since
+  ``S^-1 u = u / sigma^2``, ``S^-1 phi = phi / (sigma^2 + S0 |h|^2 |phi|^2)`` the Whittle
+  information is ``T int 2 S0^2 |phi|^2 Re(x_a conj(x_b)) / (sigma^2 (sigma^2 + S0 |h|^2 |phi|^2)) df``,
+  the same for each of the m - 1 directions and orthogonal to every other parameter (their changes
+  of ``S`` are multiples of ``phi phi^T``): the expected MAC loss is ``(m - 1) tr(cov) / |phi|^2``;
+* the expected MAC ``E[1 / (1 + z^T z)]`` against a seeded sampling of ``z``;
+* a close pair (10.0 and 10.1 Hz, 6 % damping, three sensors: the record of
+  tests/test_measured_close_ml.py), where the shapes cost frequency information, and an isolated
+  mode with a real shape, where they cost none.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from tbmdyn.analysis.observability import (
+    expected_mac,
+    fisher_bound,
+    modal_system,
+    observability_reason,
+    shape_bound,
+)
+
+
+def single_mode(m_channels: int = 4, k: float = 4e3, zeta: float = 0.04):
+    """One DOF (unit mass), displacement sensors with the real shape (1, 0.6, -0.3, ...)."""
+    wn = math.sqrt(k)
+    phi = np.array([1.0, 0.6, -0.3, 0.8, -0.5][:m_channels])
+    system = modal_system(np.eye(1), np.array([[2 * zeta * wn]]), np.array([[k]]), phi[:, None], [0] * m_channels,
+                          np.eye(1))
+    return system, phi, wn, zeta
+
+
+def test_the_shape_bound_of_a_single_mode_is_the_closed_form():
+    """Expected MAC loss and expected MAC against the closed form integrated here (20001 points
+    against the module's 4001-bin rectangle rule over the same +-6 half-widths: 1e-3)."""
+    system, phi, wn, zeta = single_mode()
+    S0, T = 1.0, 100.0
+    sigma2 = S0 / (2 * zeta * wn**2) ** 2  # the peak's PSD per channel (SNR 1 there)
+    fn = wn / (2 * math.pi)
+    lam = wn * (-zeta + 1j * math.sqrt(1 - zeta**2))
+    r = 1.0 / (lam - np.conj(lam))
+    f = np.linspace(fn - 6 * zeta * fn, fn + 6 * zeta * fn, 20001)
+    iw = 2j * np.pi * f
+    h = r / (iw - lam) + np.conj(r) / (iw - np.conj(lam))
+    g = (h, 1j * r / (iw - lam) - 1j * np.conj(r) / (iw - np.conj(lam)))  # real, imaginary residue change
+    x = [ga * np.conj(h) for ga in g]
+    n2 = float(phi @ phi)
+    w = 2 * S0**2 * n2 / (sigma2 * (sigma2 + S0 * np.abs(h) ** 2 * n2))
+    info = np.array([[T * np.trapezoid(w * np.real(a * np.conj(b)), f) for b in x] for a in x])
+    cov = np.linalg.inv(info) / n2
+    m = len(phi)
+    loss = (m - 1) * np.trace(cov)
+    mu = np.linalg.eigvalsh(cov)
+    mac = quad(lambda t: math.exp(-t) * float(np.prod((1 + 2 * t * mu) ** (-(m - 1) / 2))), 0, np.inf)[0]
+    got = shape_bound(system, 0, np.array([0.0, 10 * fn]), np.full((2, 1, 1), S0), np.full(m, sigma2), T,
+                      bins=4001, noise_known=True)
+    assert got.mac_loss[0] == pytest.approx(loss, rel=1e-3)
+    assert 1 - got.expected_mac[0] == pytest.approx(1 - mac, rel=1e-3)
+    assert 0.005 < loss < 0.5  # a case where the shape is neither exact nor lost
+    # unknown noise levels can only cost information
+    assert shape_bound(system, 0, np.array([0.0, 10 * fn]), np.full((2, 1, 1), S0), np.full(m, sigma2), T,
+                       bins=4001).mac_loss[0] >= got.mac_loss[0] * (1 - 1e-9)
+
+
+def test_an_isolated_real_mode_loses_no_frequency_information_to_its_unknown_shape():
+    """The shape's changes are orthogonal to the frequency's (above): the bound is the same with
+    the shape known (to the pseudo-inverse's rounding, 1e-6)."""
+    system, phi, wn, _ = single_mode()
+    fn = wn / (2 * math.pi)
+    args = (system, 0, np.array([0.0, 10 * fn]), np.full((2, 1, 1), 1.0), np.full(len(phi), 1e-9), 300.0)
+    assert shape_bound(*args).crb == pytest.approx(shape_bound(*args, shapes_known=True).crb, rel=1e-6)
+
+
+def test_the_expected_mac_is_the_mean_of_one_over_one_plus_a_gaussian_quadratic_form():
+    """Against 200000 seeded draws (their standard error ~1e-4 here; held to 5 of them)."""
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((6, 6)) * 0.15
+    cov = a @ a.T
+    z = rng.multivariate_normal(np.zeros(6), cov, size=200000)
+    sample = 1.0 / (1.0 + np.sum(z**2, axis=1))
+    se = sample.std() / math.sqrt(len(sample))
+    assert abs(expected_mac(cov) - sample.mean()) < 5 * se
+    assert expected_mac(np.zeros((4, 4))) == 1.0
+    # first order: 1 - tr(cov) for a small covariance (second order: 3 sum mu^2 + 2 sum_{i<j} mu_i mu_j ...)
+    small = cov * 1e-3
+    assert 1 - expected_mac(small) == pytest.approx(np.trace(small), rel=2e-2)
+
+
+def two_close_modes():
+    """The pair of tests/test_measured_close_ml.py: 10.0 and 10.1 Hz, 6 % damping, shapes at 35
+    degrees, sensors x1, x2, x1 + 0.5 x2, white forces 1.0 and 0.6, 5 % noise of the channels' RMS."""
+    a = math.radians(35.0)
+    phi = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    w = 2 * np.pi * np.array([10.0, 10.1])
+    K = phi @ np.diag(w**2) @ phi.T
+    C = phi @ np.diag(2 * 0.06 * w) @ phi.T
+    obs = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.5]])
+    system = modal_system(np.eye(2), C, K, obs, [0, 0, 0], np.eye(2))
+    fs = 40.0
+    f = np.linspace(0.0, fs / 2, 401)
+    load = np.zeros((len(f), 2, 2))
+    load[:, 0, 0], load[:, 1, 1] = 2 * 1.0**2 / fs, 2 * 0.6**2 / fs
+    # the channels' RMS of that record without noise (measured there: 0.0223, 0.0164, 0.0253 m)
+    rms = np.sqrt(np.real(np.einsum("kii->ki", system.total(f) @ load @ np.conj(np.swapaxes(system.total(f), 1, 2))))
+                  .sum(axis=0) * (f[1] - f[0]))
+    return system, f, load, (0.05 * rms) ** 2 / (0.5 * fs), obs @ phi
+
+
+def test_in_a_close_pair_the_unknown_shapes_cost_frequency_information_and_the_weaker_shape_is_poorer():
+    system, f, load, noise, _ = two_close_modes()
+    for T in (600.0, 6000.0):
+        known = [shape_bound(system, g, f, load, noise, T, shapes_known=True).crb for g in range(2)]
+        got = [shape_bound(system, g, f, load, noise, T) for g in range(2)]
+        old = [fisher_bound(system, g, f, load, noise, T)[0] for g in range(2)]
+        for g in range(2):
+            assert got[g].crb > 1.1 * known[g] and known[g] > old[g]  # measured 1.24 and 1.41 times
+            assert got[g].near == [g, 1 - g]
+        assert got[1].expected_mac[0] < got[0].expected_mac[0]  # the weaker-forced mode
+    # the information grows as T: sigma_f and the MAC loss (small) scale as 1/sqrt(T) and 1/T
+    short = shape_bound(system, 1, f, load, noise, 600.0)
+    long = shape_bound(system, 1, f, load, noise, 6000.0)
+    assert long.crb == pytest.approx(short.crb / math.sqrt(10), rel=1e-9)
+    assert long.mac_loss[0] == pytest.approx(short.mac_loss[0] / 10, rel=1e-9)
+
+
+def test_the_reason_names_the_bound_that_fails():
+    assert observability_reason(True, 0.001, 0.95) == ""
+    assert observability_reason(False, math.nan, math.nan) == "not excited"
+    assert observability_reason(True, 0.001, 0.876) == "shape not determined: expected MAC <= 0.88"
+    assert observability_reason(True, math.inf, 0.5).startswith("frequency not determined")
+    assert "; shape not determined" in observability_reason(True, 0.004, 0.5)
