@@ -141,3 +141,61 @@ def test_the_reason_names_the_bound_that_fails():
     assert observability_reason(True, 0.001, 0.876) == "shape not determined: expected MAC <= 0.88"
     assert observability_reason(True, math.inf, 0.5).startswith("frequency not determined")
     assert "; shape not determined" in observability_reason(True, 0.004, 0.5)
+
+
+def pair_record(system_shapes, seconds: float, seed: int) -> np.ndarray:
+    """The exact zero-order-hold record of :func:`two_close_modes` (forces 1.0 and 0.6, 5 % noise)."""
+    import scipy.linalg as sla
+    import scipy.signal as sig
+
+    a = math.radians(35.0)
+    phi = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    w = 2 * np.pi * np.array([10.0, 10.1])
+    K, C = phi @ np.diag(w**2) @ phi.T, phi @ np.diag(2 * 0.06 * w) @ phi.T
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-K, -C]])
+    B = np.vstack([np.zeros((2, 2)), np.eye(2)])
+    fs = 40.0
+    E = sla.expm(np.block([[A, B], [np.zeros((2, 6))]]) / fs)
+    obs = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.5]])
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((round(seconds * fs), 2)) * np.array([1.0, 0.6])
+    _, y, _ = sig.dlsim((E[:4, :4], E[:4, 4:], np.hstack([obs, np.zeros((3, 2))]), np.zeros((3, 2)), 1 / fs), u)
+    return y + 0.05 * y.std(axis=0) * rng.standard_normal(y.shape)
+
+
+@pytest.mark.slow
+def test_the_close_mode_fit_scatters_within_four_of_the_shape_bound_and_beyond_four_of_the_known_shape_bound():
+    """Monte Carlo of :func:`tbmdyn.analysis.oma_close.fit_close_modes` on six seeded 600-s records
+    of the pair (window 7.5-12.5 Hz, 0.1 Hz bins, 40 evaluations per fit: a small fit, for time).
+
+    * No unbiased estimate scatters less than the bound: the RMS of the 12 relative frequency
+      errors is at least 0.55 bounds (the 0.1 % quantile of chi^2_12 / 12 is 0.30 = 0.55^2).
+    * The estimator is not efficient: over ten seeds it scattered 3.2 and 2.9 times the shape
+      bound (docs/model.md §17); the stated factor is 4. The known-shape bound (amplitude, frequency,
+      damping, shapes known), 1.74 times smaller, puts the same scatter beyond 4 (measured 5.5 and 5.0):
+      it fails the test this bound passes.
+    * The mean MAC of each shape stays below the bound's expected MAC (its upper bound) plus
+      three standard errors of the six.
+    """
+    from tbmdyn.analysis.oma import shape_mac
+    from tbmdyn.analysis.oma_close import fit_close_modes
+
+    system, f, load, noise, shapes = two_close_modes()
+    T = 600.0
+    new = [shape_bound(system, g, f, load, noise, T) for g in range(2)]
+    old = np.array([fisher_bound(system, g, f, load, noise, T)[0] for g in range(2)])
+    err, mac = [], []
+    for seed in range(1, 7):
+        fit = fit_close_modes(pair_record(shapes, T, seed), 40.0, (7.5, 12.5), max_modes=2, resolution_hz=0.1,
+                              max_evaluations=40)
+        assert len(fit.poles) == 2, (seed, fit.bic)
+        err.append([p.frequency_hz / fz - 1 for p, fz in zip(fit.poles, (10.0, 10.1), strict=True)])
+        mac.append([shape_mac(p.shape, shapes[:, i]) for i, p in enumerate(fit.poles)])
+    err, mac = np.array(err), np.array(mac)
+    crb = np.array([b.crb for b in new])
+    ratio_new = math.sqrt(np.mean((err / crb) ** 2))
+    ratio_old = math.sqrt(np.mean((err / old) ** 2))
+    assert 0.55 <= ratio_new <= 4.0, (ratio_new, err)
+    assert ratio_old > 4.0, ratio_old  # the known-shape bound fails the same test
+    bound_mac = np.array([b.expected_mac[0] for b in new])
+    assert np.all(mac.mean(axis=0) <= bound_mac + 3 * mac.std(axis=0, ddof=1) / math.sqrt(len(mac))), mac
