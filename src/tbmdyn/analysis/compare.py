@@ -25,7 +25,8 @@ What operating vibration can show of a model group, its ``status`` in the table 
 * ``not observable``: the sensors do not see it (``observed``): with an
   :class:`~tbmdyn.analysis.observability.Observability`, when no unbiased estimate from a record
   of that length, with those sensors and their noise, can pin its frequency within the tolerance
-  (the Cramér-Rao bound, docs/model.md §17); without, when no channel's value of its shape reaches
+  or is expected to reach MAC 0.9 with its shape (the Cramér-Rao bound with the shapes and modal
+  forces unknown, docs/model.md §17); without, when no channel's value of its shape reaches
   ``observe_threshold`` of the largest on that channel.
 * ``not separable``: the sensors cannot tell it from its neighbours: ``neighbour_mac``, the subspace
   MAC of its sensor shapes with the span of the sensor shapes of the excited groups whose half-power

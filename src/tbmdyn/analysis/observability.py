@@ -27,10 +27,17 @@ computed here without it (docs/model.md §17, "Observable"):
    spectra overlap share it (the bound grows as they become harder to tell apart). The relative
    1-sigma bound of the group's frequency is ``sqrt((I^-1)_ff) / f``: no unbiased estimate from
    such a record scatters less.
+   That bound (:func:`fisher_bound`) knows the sensor shapes. :func:`shape_bound` adds what no
+   identification from operation knows: each member's sensor shape off its group's span, a
+   constant Hermitian change of the modal-force matrix over the near poles and their conjugates,
+   and each channel's noise level. It gives the frequency's bound and, from the shape block of
+   the inverse information, the expected MAC ``E[1 / (1 + |delta_perp|^2 / |phi|^2)]``, an upper
+   bound of any unbiased estimate's.
 3. **Rule.** A group is *observable* when ``confidence * crb <= tolerance`` (defaults 3 and 1 %:
-   an efficient estimate is inside the issue's 1 % with 99.7 % probability). The table also gives
-   ``snr``, the group's response power inside its half-power band against the noise there, summed
-   over the channels (the matched combination of the channels).
+   an efficient estimate is inside the issue's 1 % with 99.7 % probability), ``crb`` the bound
+   with the shapes unknown, and its expected MAC reaches ``mac_required`` (0.9); the reason
+   names the bound that fails. The table also gives ``snr``, the group's response power inside
+   its half-power band against the noise there, summed over the channels.
 """
 
 from __future__ import annotations
