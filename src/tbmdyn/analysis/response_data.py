@@ -178,10 +178,11 @@ class ResponseResult(ResultDisplay):
         """
         import pandas as pd
 
-        return pd.DataFrame(self._summary_columns(transient), index=pd.Index(list(self.dofs), name="dof"))
+        return pd.DataFrame(self.summary_columns(transient), index=pd.Index(list(self.dofs), name="dof"))
 
-    def _summary_columns(self, transient: float | None) -> dict[str, np.ndarray]:
-        """:meth:`summary`'s columns as arrays."""
+    def summary_columns(self, transient: float | None = None) -> dict[str, np.ndarray]:
+        """:meth:`summary`'s columns as arrays (no pandas): ``mean``, ``rms``, ``p2p``, ``max_abs``,
+        each ``(n,)`` in the order of :attr:`dofs`, SI; the same numbers as :meth:`summary`."""
         window = self.window(transient)
         if self.block_stats is None:
             return _stat_columns(self.displacement[window])
@@ -234,7 +235,7 @@ class ResponseResult(ResultDisplay):
         for body, idx in _radial_columns(self.dofs).items():
             cols.append(np.sqrt((x[:, idx] ** 2).sum(axis=1))[:, None])
             labels.append(f"{body}.radial")
-        columns = self._summary_columns(transient)
+        columns = self.summary_columns(transient)
         if cols:
             radial = _stat_columns(np.hstack(cols))
             columns = {c: np.concatenate([columns[c], radial[c]]) for c in STAT_COLUMNS}

@@ -52,7 +52,7 @@ from tbmdyn.model.labels import (
 )
 
 __all__ = ["DEFAULT_METRICS", "DOF_SUMMARY_COLUMNS", "CaseError", "Metric", "cf_name", "check_metrics",
-           "links_needed", "metrics_from_response", "parse_metric", "parse_metrics"]
+           "full_rate_only", "links_needed", "metrics_from_response", "parse_metric", "parse_metrics"]
 
 DEFAULT_METRICS = ("radial-rms:center", "rms:center.rz", "p2p:center.z")
 STATS = {"mean": "mean", "rms": "rms", "p2p": "p2p", "max": "max_abs"}
@@ -343,13 +343,35 @@ def _load_metric(response: Any, m: Metric, machine: Any, transient: float, cache
     return min(found)  # the shortest life governs
 
 
+def full_rate_only(metrics: Sequence[Metric]) -> bool:
+    """Whether every time metric of ``metrics`` is a full-rate statistic of single DOFs (the
+    statistics the Newmark kernel accumulates over every step, docs/model.md §9): ``rms:``,
+    ``p2p:``, ``max:``, ``mean:`` of a DOF, ``radial-rms:`` and ``summary:DOF:COLUMN``. Such metrics
+    do not read the output samples, so they are the same whatever the output decimation (thinning
+    or the FIR filter); the others (``radial-p2p``, ``A-B`` differences, ``summary:BODY.radial``,
+    the link, drive and life metrics) read the samples or the link histories."""
+    for m in metrics:
+        if m.kind in ("freq", "dof"):
+            continue
+        if m.kind == "radial" and m.column == "rms":
+            continue
+        if m.kind == "summary" and not fnmatch.fnmatchcase("radial", m.target.partition(".")[2]):
+            continue
+        return False
+    return True
+
+
 def metrics_from_response(response: Any, metrics: Sequence[Metric], *, transient: float,
                           machine: Any = None) -> dict[str, float]:
     """The time metrics of ``metrics`` from a :class:`ResponseResult` (see :func:`evaluate_case`);
-    ``machine`` (the machine simulated) for the drive and life metrics."""
+    ``machine`` (the machine simulated) for the drive and life metrics.
+
+    The DOF statistics come from the result's full-rate summary as arrays
+    (:meth:`~tbmdyn.analysis.response_data.ResponseResult.summary_columns`, the numbers of its
+    ``summary()`` table without building it)."""
     out: dict[str, float] = {}
     dofs = [str(d) for d in response.dofs]
-    table = None
+    columns = None
     body_table = None
     cache: dict[str, Any] = {}
     for m in metrics:
@@ -363,10 +385,11 @@ def metrics_from_response(response: Any, metrics: Sequence[Metric], *, transient
             if not bodies:
                 raise CaseError(f"{m.text}: no body with radial DOFs matches {m.target!r} in this model")
             if m.column == "rms":  # RMS of the vector about its mean: from the full-rate per-DOF RMS
-                if table is None:
-                    table = response.summary(transient=transient)
-                rms = table["rms"]
-                out[m.text] = _largest(float(np.sqrt(sum(float(rms[d]) ** 2 for d in radial_dofs(b, dofs))))
+                if columns is None:
+                    columns = response.summary_columns(transient)
+                rms = columns["rms"]
+                out[m.text] = _largest(float(np.sqrt(sum(float(rms[dofs.index(d)]) ** 2
+                                                         for d in radial_dofs(b, dofs))))
                                        for b in bodies)
                 continue
             out[m.text] = _largest(_radial_stat(np.asarray(response.time), np.asarray(response.displacement),
@@ -376,13 +399,12 @@ def metrics_from_response(response: Any, metrics: Sequence[Metric], *, transient
             out[m.text] = _largest(_relative_stat(response, a, b, m.column, transient)
                                    for a, b in _relative_pairs(m, dofs, CaseError))
             continue
-        if table is None:
-            table = response.summary(transient=transient)
-        if m.column not in table.columns:
+        if columns is None:
+            columns = response.summary_columns(transient)
+        if m.column not in columns:
             raise CaseError(f"{m.text}: the summary has no column {m.column!r}")
-        labels = [str(i) for i in table.index]
-        found = [n for n in labels if fnmatch.fnmatchcase(n, m.target)]
-        values = [float(v) for v in table.loc[found, m.column]] if found else []
+        column = columns[m.column]
+        values = [float(column[i]) for i, d in enumerate(dofs) if fnmatch.fnmatchcase(d, m.target)]
         if m.kind == "summary":
             radial = [k for k in summary_radial_keys(dofs) if fnmatch.fnmatchcase(k, m.target)]
             if radial:

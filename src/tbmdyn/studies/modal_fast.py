@@ -325,6 +325,17 @@ class ModalFastPath:
             return self._freqs.copy()
         return self._solve(M, G, k, structure)
 
+    def same_structure(self, machine: Machine, d: Any) -> bool:
+        """Whether ``machine`` (with its derived quantities ``d``) is built into the base's bodies
+        and links: no value that a body or link builder reads differs from the base's, and no main
+        bearing is linearized from the loads. Then its mass and stiffness matrices and link
+        geometry are the base's (with the base's ``damping`` section, its damping too)."""
+        if not self.usable or machine.ring.bearing_rollers is not None:
+            return False
+        if all(getattr(machine, s) is getattr(self.base, s) for s in STRUCTURE_SECTIONS):
+            return True
+        return not self._changed(machine, d)
+
     def _built(self, build: Any, reads: frozenset[str], machine: Machine, d: Any, *extra: Any) -> list[Any]:
         """``build(machine, d, *extra)``, remembered by the values it reads (a grid repeats each
         value in many cases; the builders are pure functions of these values)."""

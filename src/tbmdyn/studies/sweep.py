@@ -41,7 +41,7 @@ from tbmdyn.machine.describe import commented_toml
 from tbmdyn.machine.loader import machine_data
 from tbmdyn.machine.schema import Machine
 from tbmdyn.studies.cases import Case, case_machine, case_seed
-from tbmdyn.studies.evaluate import Evaluator, iter_batched, run_case_task, run_chunk_task, task_chunks
+from tbmdyn.studies.evaluate import Evaluator, iter_batches, run_chunk_task, task_chunks
 from tbmdyn.studies.executors import iter_dask, iter_processes, task_key
 from tbmdyn.studies.metrics import Metric, check_metrics, parse_metrics
 from tbmdyn.studies.modal_fast import apply_case
@@ -236,29 +236,20 @@ def _chunk_key(chunk: list[dict[str, Any]]) -> str:
     return task_key("tbmdyn-cases", chunk[0]["index"], len(chunk), [(p["seed"], p["key"]) for p in chunk])
 
 
-def _one_by_one(results: Iterator[dict[str, Any]]) -> Iterator[list[dict[str, Any]]]:
-    """Each case result as a batch of one (closing this closes ``results``)."""
-    try:
-        for res in results:
-            yield [res]
-    finally:
-        close = getattr(results, "close", None)
-        if close is not None:
-            close()
-
-
 def _results(payloads: list[dict[str, Any]], execution: Execution, n_jobs: int) -> Iterator[list[dict[str, Any]]]:
-    """The case results in batches that reach this process together (a Dask task's chunk of cases,
-    else one case)."""
+    """The case results in the batches that reach this process together: a task's chunk of cases
+    (worker processes, Dask; :func:`~tbmdyn.studies.evaluate.task_chunks`), or in this process
+    each group of cases run together (:func:`~tbmdyn.studies.evaluate.iter_batches`)."""
     if not payloads:
         return iter(())
     if execution.uses_dask:
-        return iter_dask(run_chunk_task, task_chunks(payloads), scheduler=execution.scheduler,
+        workers = None if execution.scheduler else execution.workers
+        return iter_dask(run_chunk_task, task_chunks(payloads, workers=workers), scheduler=execution.scheduler,
                          workers=execution.workers, key=_chunk_key,
                          on_error=lambda chunk, exc: [_failed_task(p, exc) for p in chunk])
     if n_jobs == 1:
-        return _one_by_one(iter_batched(payloads))
-    return _one_by_one(iter_processes(run_case_task, payloads, n_jobs))
+        return iter_batches(payloads)
+    return iter_processes(run_chunk_task, task_chunks(payloads, workers=n_jobs), n_jobs)
 
 
 def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | Metric] | None,
@@ -381,6 +372,8 @@ def run_sweep(machine: Machine, cases: Sequence[Case], metrics: Sequence[str | M
         try:
             with bar, contextlib.closing(results):
                 for batch in results:  # stored before the next is awaited: a kill loses only cases in flight
+                    if exit_after and computed + len(batch) >= exit_after:  # the crash after exactly that many
+                        batch = batch[:exit_after - computed]
                     table.record_many(target, batch, run=run_id)
                     computed += len(batch)
                     failed += sum(res["status"] != "done" for res in batch)
