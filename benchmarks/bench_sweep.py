@@ -1,54 +1,91 @@
-"""Sweep throughput: cases per minute of the ``speed`` study, one process vs local worker processes.
+"""Time sweeps against the Newmark kernel: model-steps per CPU second, in one process and in two.
 
-Both runs use the same 29 cases (the five engineering speeds and 1-7 rpm in 0.25 rpm steps, one
-load seed, 4 s of machine time each at dt = 1e-4 s, metrics of the study) and write their own
-store, so the parallel figure includes process start-up and the store writes.
+Two sweeps of 4-s cases (4e4 steps at dt = 1e-4 s, one load seed for all, ``seed_mode="common"``):
+
+* **speed**: the ``speed`` study's 29 cases (the five engineering speeds and 1-7 rpm in 0.25 rpm
+  steps, the study's metrics): every case its own loads, all on the base's model;
+* **stiffness**: 16 cases, 4 motor-shaft stiffnesses x 4 motor inertias, ``rms:center.z``: every
+  case its own model, all on the same loads (integrated 8 or fewer together).
+
+Each runs with ``jobs=1`` (this process) and ``jobs=2`` (worker processes) into its own store.
+Figures per run: cases/min (wall), and the model-steps per CPU second (this process and its
+workers, ``getrusage``) of the compute phase (the sweep's CPU less that of the same sweep run
+again on its finished store: validation, store read and writes; a two-case sweep of each kind
+runs first, so the first imports are not in it) against the Newmark kernel
+alone on the default machine's system in this process (bound 1; issue 15 asks >= 0.8 per
+worker). On a shared machine the wall figures depend on the other load; the CPU figures much
+less.
 """
 
 from __future__ import annotations
 
-import os
 import tempfile
-import time
 from pathlib import Path
 
 DURATION_S = 4.0
 TRANSIENT_S = 1.0
+DT = 1e-4
 
 
-def _rate(machine, cases, metrics, store: Path, jobs: int) -> tuple[float, float]:
+def _sweep(machine, cases, metrics, store: Path, jobs: int) -> dict[str, float]:
+    """Wall and CPU s of the sweep, and CPU s of its fixed part (rerun on the finished store)."""
+    from benchmarks.bench_dask import Clock
     from tbmdyn.studies import Execution, RunSettings, run_sweep
 
-    t0 = time.perf_counter()
-    res = run_sweep(machine, cases, metrics, store, run=RunSettings(duration=DURATION_S, transient=TRANSIENT_S),
-                    execution=Execution(jobs=jobs), seed_mode="common", overwrite=True)
-    elapsed = time.perf_counter() - t0
-    assert res.failed == 0 and res.computed == len(cases)
-    return 60.0 * len(cases) / elapsed, elapsed
+    out = {}
+    for overwrite in (True, False):
+        clock = Clock()
+        res = run_sweep(machine, cases, metrics, store, run=RunSettings(duration=DURATION_S, dt=DT,
+                                                                        transient=TRANSIENT_S),
+                        execution=Execution(jobs=jobs), seed_mode="common", overwrite=overwrite)
+        wall, cpu = clock.read()
+        if overwrite:
+            assert res.failed == 0 and res.computed == len(cases), res
+            out.update(wall=wall, cpu=cpu)
+        else:
+            assert res.skipped == len(cases), res
+            out["fixed_cpu"] = cpu
+    out["compute_cpu"] = max(out["cpu"] - out["fixed_cpu"], 1e-9)
+    return out
 
 
 def run() -> list[dict]:
+    from benchmarks.bench_dask import kernel_rate
     from tbmdyn import api
     from tbmdyn.machine.loader import load_machine
+    from tbmdyn.runtime import single_thread_blas
+    from tbmdyn.studies import Execution, RunSettings, run_sweep
+    from tbmdyn.studies.cases import build_cases
     from tbmdyn.studies.paper import SPECS, study_cases
 
+    single_thread_blas()
     machine = load_machine()
-    api.simulate(machine, duration=0.05)  # the numba kernel compiled (or loaded from its cache) first
-    cases = study_cases("speed", machine, replicates=1, duration=DURATION_S)
-    metrics = SPECS["speed"].metrics
-    jobs = os.cpu_count() or 1
+    api.simulate(machine, duration=0.05)  # the numba kernels compiled (or loaded from their cache) first
+    steps = round(DURATION_S / DT)
+    _, kernel_cpu = kernel_rate(steps)
+    sweeps = {
+        "speed study": (study_cases("speed", machine, replicates=1, duration=DURATION_S), SPECS["speed"].metrics),
+        "stiffness x inertia": (build_cases(machine, ["drive.motor_shaft_stiffness=2e6:9e6:4",
+                                                      "drive.motor_inertia=800:1600:4"]), ["rms:center.z"]),
+    }
+    with tempfile.TemporaryDirectory() as tmp:  # first imports (the store's xarray) and first-call costs apart
+        for label, (cases, metrics) in sweeps.items():
+            run_sweep(machine, cases[:2], metrics, Path(tmp) / f"{label[:5]}.nc", execution=Execution(jobs=1),
+                      run=RunSettings(duration=0.05, dt=DT, transient=0.01), seed_mode="common")
+    rows = [{"metric": "Newmark kernel alone, default machine", "value": kernel_cpu, "unit": "steps per CPU s",
+             "note": f"{steps} steps, dt = {DT:g} s, every 10th kept, best of 3, this process"}]
     with tempfile.TemporaryDirectory() as tmp:
-        serial, t_serial = _rate(machine, cases, metrics, Path(tmp) / "serial.nc", 1)
-        parallel, t_parallel = _rate(machine, cases, metrics, Path(tmp) / "parallel.nc", jobs)
-    note = f"{len(cases)} cases x {DURATION_S:g} s machine time"
-    return [
-        {"metric": "speed study, 1 process", "value": serial, "unit": "cases/min",
-         "note": f"{note}, {t_serial:.1f} s"},
-        {"metric": f"speed study, {jobs} worker processes", "value": parallel, "unit": "cases/min",
-         "note": f"{note}, {t_parallel:.1f} s"},
-        {"metric": "parallel speed-up", "value": parallel / serial, "unit": "x",
-         "note": f"{jobs} cores (shared machine: the figure depends on the other load)"},
-    ]
+        for label, (cases, metrics) in sweeps.items():
+            for jobs in (1, 2):
+                r = _sweep(machine, cases, metrics, Path(tmp) / f"{label[:5]}{jobs}.nc", jobs)
+                per_cpu = len(cases) * steps / r["compute_cpu"]
+                rows.append({"metric": f"{label}, {len(cases)} cases x {DURATION_S:g} s, jobs={jobs}",
+                             "value": per_cpu / kernel_cpu, "unit": "x the kernel's model-steps per CPU s",
+                             "note": f"{per_cpu:.3g} model-steps per CPU s in the compute phase "
+                                     f"({r['compute_cpu'] / len(cases) * 1e3:.1f} ms CPU per case; whole sweep "
+                                     f"{r['cpu']:.2f} s CPU, {r['wall']:.1f} s wall = "
+                                     f"{60 * len(cases) / r['wall']:.0f} cases/min); bound 1, issue 15: >= 0.8"})
+    return rows
 
 
 if __name__ == "__main__":
