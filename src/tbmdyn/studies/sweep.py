@@ -6,10 +6,13 @@ where (:class:`~tbmdyn.studies.settings.Execution`), and keeps every finished ca
 (:mod:`tbmdyn.studies.store`). A sweep whose metrics are all ``freq:`` never integrates in time.
 
 Execution: by default this machine's cores, in worker processes (``fork`` where available);
-``jobs=1`` runs in the calling process, where up to 8 pending cases that differ only in what does
-not make the loads (masses, stiffnesses, damping, drive) and share seed, duration and step - so
-only with ``seed_mode="common"`` - are integrated together; ``workers=N`` starts a local Dask
-cluster, ``scheduler=ADDRESS`` uses an existing one. Each case carries its whole machine (SI
+``jobs=1`` runs in the calling process; ``workers=N`` starts a local Dask cluster,
+``scheduler=ADDRESS`` uses an existing one. Worker processes and Dask workers receive chunks of
+cases (:func:`~tbmdyn.studies.evaluate.task_chunks`) and each chunk's results are stored in one
+write; in every worker (and with ``jobs=1``) the cases that differ only in what does not make the
+loads (masses, stiffnesses, damping, drive) and share seed, duration and step - so only with
+``seed_mode="common"`` - are integrated together, up to 8, and the replicates of a case up to 64
+(:func:`~tbmdyn.studies.evaluate.iter_batches`). Each case carries its whole machine (SI
 values), so remote workers need no shared files.
 
 Seeds: each case's seed is :func:`~tbmdyn.studies.cases.case_seed` of the base seed and its
