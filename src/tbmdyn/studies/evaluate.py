@@ -391,9 +391,9 @@ def run_chunk_task(payloads: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 def iter_batches(payloads: Sequence[dict[str, Any]]) -> Iterator[list[dict[str, Any]]]:
     """Run the case tasks in this process, the results of each group that ran together as one
     list (:func:`_plan`: a case's replicates, cases that share their loads, or one case), the
-    planning (it builds the models) and each group with one BLAS thread (reproducible numbers, :mod:`tbmdyn.runtime`). The payloads are
-    planned :data:`SEED_BATCH` at a time (consecutive cases; the models of a window are released
-    before the next)."""
+    planning (it builds the models) and each group with one BLAS thread (reproducible numbers,
+    :mod:`tbmdyn.runtime`). The payloads are planned :data:`SEED_BATCH` at a time (consecutive
+    cases; the models of a window are released before the next)."""
     for lo in range(0, len(payloads), SEED_BATCH):
         with one_blas_thread():  # the models are built here
             plan = _plan(payloads[lo:lo + SEED_BATCH])
