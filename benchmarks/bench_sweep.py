@@ -11,10 +11,10 @@ Each runs with ``jobs=1`` (this process) and ``jobs=2`` (worker processes) into 
 Figures per run: cases/min (wall), and the model-steps per CPU second (this process and its
 workers, ``getrusage``) of the compute phase (the sweep's CPU less that of the same sweep run
 again on its finished store: validation, store read and writes; a two-case sweep of each kind
-runs first, so the first imports are not in it) against the Newmark kernel
-alone on the default machine's system in this process (bound 1; issue 15 asks >= 0.8 per
-worker). On a shared machine the wall figures depend on the other load; the CPU figures much
-less.
+runs first, so the first imports are not in it) against the Newmark kernel alone on the default
+machine's system (every 10th step kept, no filter: ``bench_dask.kernel_rate``) measured in this
+process just before each sweep (bound 1; issue 15 asks >= 0.8 per worker). On a shared machine the
+wall figures depend on the other load; the CPU figures much less.
 """
 
 from __future__ import annotations
@@ -62,7 +62,6 @@ def run() -> list[dict]:
     machine = load_machine()
     api.simulate(machine, duration=0.05)  # the numba kernels compiled (or loaded from their cache) first
     steps = round(DURATION_S / DT)
-    _, kernel_cpu = kernel_rate(steps)
     sweeps = {
         "speed study": (study_cases("speed", machine, replicates=1, duration=DURATION_S), SPECS["speed"].metrics),
         "stiffness x inertia": (build_cases(machine, ["drive.motor_shaft_stiffness=2e6:9e6:4",
@@ -72,11 +71,11 @@ def run() -> list[dict]:
         for label, (cases, metrics) in sweeps.items():
             run_sweep(machine, cases[:2], metrics, Path(tmp) / f"{label[:5]}.nc", execution=Execution(jobs=1),
                       run=RunSettings(duration=0.05, dt=DT, transient=0.01), seed_mode="common")
-    rows = [{"metric": "Newmark kernel alone, default machine", "value": kernel_cpu, "unit": "steps per CPU s",
-             "note": f"{steps} steps, dt = {DT:g} s, every 10th kept, best of 3, this process"}]
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, (cases, metrics) in sweeps.items():
             for jobs in (1, 2):
+                _, kernel_cpu = kernel_rate(steps)  # the bound just before the sweep (the load drifts)
                 r = _sweep(machine, cases, metrics, Path(tmp) / f"{label[:5]}{jobs}.nc", jobs)
                 per_cpu = len(cases) * steps / r["compute_cpu"]
                 rows.append({"metric": f"{label}, {len(cases)} cases x {DURATION_S:g} s, jobs={jobs}",
@@ -84,7 +83,8 @@ def run() -> list[dict]:
                              "note": f"{per_cpu:.3g} model-steps per CPU s in the compute phase "
                                      f"({r['compute_cpu'] / len(cases) * 1e3:.1f} ms CPU per case; whole sweep "
                                      f"{r['cpu']:.2f} s CPU, {r['wall']:.1f} s wall = "
-                                     f"{60 * len(cases) / r['wall']:.0f} cases/min); bound 1, issue 15: >= 0.8"})
+                                     f"{60 * len(cases) / r['wall']:.0f} cases/min); the kernel alone just "
+                                     f"before: {kernel_cpu:.3g} steps per CPU s; bound 1, issue 15: >= 0.8"})
     return rows
 
 
