@@ -88,12 +88,16 @@ class CaseModels:
         d = derive(machine)
         same_damping = machine.damping is self.base.damping or machine.damping == self.base.damping
         if same_damping and self.fast.same_structure(machine, d):
-            if self._base_model is None:
-                self._base_model = api.build(self.base)
-                self.built += 1
-            return dataclasses.replace(self._base_model, machine=machine, derived=d)
+            return dataclasses.replace(self.base_model(), machine=machine, derived=d)
         self.built += 1
         return api.build(machine)
+
+    def base_model(self) -> TBMModel:
+        """The base machine's compiled model (built on first use)."""
+        if self._base_model is None:
+            self._base_model = api.build(self.base)
+            self.built += 1
+        return self._base_model
 
 
 _LAST: list[tuple[ModalFastPath, bool, CaseModels]] = []

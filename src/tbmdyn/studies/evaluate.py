@@ -50,7 +50,8 @@ from tbmdyn.studies.modal_fast import fast_frequencies
 from tbmdyn.studies.settings import DEFAULT_TRANSIENT
 
 __all__ = ["BATCH_CASES", "CHUNK_MODAL", "CHUNK_TASKS", "SEED_BATCH", "TASKS_PER_WORKER", "Evaluator", "chunk_size",
-           "evaluate_case", "evaluate_cases", "evaluate_seeds", "iter_batched", "iter_batches", "run_case_task",
+           "evaluate_case", "evaluate_cases", "evaluate_seeds", "iter_batched", "iter_batches", "prepare_worker",
+           "run_case_task",
            "run_chunk_task", "task_chunks"]
 
 SEED_BATCH = 64
@@ -352,6 +353,24 @@ def _run_group(kind: str, members: list[Any]) -> list[dict[str, Any]]:
     elapsed = (time.perf_counter() - t0) / len(members)
     return [_done(q.payload, {m.text: vals[m.text] for m in q.metrics}, elapsed)
             for q, vals in zip(members, values, strict=True)]
+
+
+def prepare_worker(payload: dict[str, Any]) -> None:
+    """Make in this process what a worker makes once for the cases of ``payload``'s base: the
+    validated base machine, its modal fast path and, for time metrics, its compiled model
+    (:func:`~tbmdyn.studies.case_models.case_models`). Worker processes forked afterwards inherit
+    them instead of each making its own. Never raises (a bad base is reported by the cases)."""
+    if payload.get("evaluator") is not None:
+        return
+    try:
+        with provided_files(payload.get("files") or {}), one_blas_thread():
+            metrics = parse_metrics(payload["metrics"])
+            if all(m.modal for m in metrics):
+                fast_frequencies(payload["base"], [])
+            else:
+                case_models(payload["base"], full_rate=full_rate_only(metrics)).base_model()
+    except Exception:  # the cases' own runs say why
+        return
 
 
 def chunk_size(cases: int, *, modal: bool, workers: int | None = None, tasks: int = CHUNK_TASKS) -> int:

@@ -44,7 +44,7 @@ from tbmdyn.machine.describe import commented_toml
 from tbmdyn.machine.loader import machine_data
 from tbmdyn.machine.schema import Machine
 from tbmdyn.studies.cases import Case, case_machine, case_seed
-from tbmdyn.studies.evaluate import Evaluator, iter_batches, run_chunk_task, task_chunks
+from tbmdyn.studies.evaluate import Evaluator, iter_batches, prepare_worker, run_chunk_task, task_chunks
 from tbmdyn.studies.executors import iter_dask, iter_processes, task_key
 from tbmdyn.studies.metrics import Metric, check_metrics, parse_metrics
 from tbmdyn.studies.modal_fast import apply_case
@@ -252,6 +252,7 @@ def _results(payloads: list[dict[str, Any]], execution: Execution, n_jobs: int) 
                          on_error=lambda chunk, exc: [_failed_task(p, exc) for p in chunk])
     if n_jobs == 1:
         return iter_batches(payloads)
+    prepare_worker(payloads[0])  # once here, inherited by the forked workers
     return iter_processes(run_chunk_task, task_chunks(payloads, workers=n_jobs), n_jobs)
 
 
