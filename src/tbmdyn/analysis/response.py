@@ -27,6 +27,7 @@ from tbmdyn.analysis.forcing import generalized_load, generalized_rows
 from tbmdyn.analysis.link_data import LinkHistory, link_probe, select_link_loads
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch, integrate_seeds
 from tbmdyn.analysis.response_data import ResponseResult
+from tbmdyn.analysis.setup_cache import CONTROLLED
 from tbmdyn.errors import InputError
 from tbmdyn.files import result_or_interrupt
 from tbmdyn.model.labels import motor_dofs
@@ -80,6 +81,23 @@ def controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarra
         c = np.concatenate([np.zeros(len(mats.k)), np.full(len(motors), control.damping)])
         C = strain_energy_damping(mats.M, K, G, k, ratio, c).C
     return C, K
+
+
+def kept_controlled_matrices(tbm: TBMModel, control: DriveControl) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`controlled_matrices` as read-only arrays, made once per model matrices, damping model
+    and loop gains (what it reads) and kept while the matrices live
+    (:data:`tbmdyn.analysis.setup_cache.CONTROLLED`): the cases of a sweep that share the base's
+    model share them."""
+    key = (tbm.machine.damping.model, float(control.stiffness).hex(), float(control.damping).hex(),
+           tuple(int(i) for i in control.motor_dofs))
+
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        C, K = controlled_matrices(tbm, control)
+        C.setflags(write=False)
+        K.setflags(write=False)
+        return C, K
+
+    return CONTROLLED.get(tbm.matrices, key, make)
 
 
 def speed_loop_matrices(tbm: TBMModel) -> tuple[np.ndarray, np.ndarray]:
@@ -306,7 +324,7 @@ class _Run:
         control = DriveControl(d.speed_loop_stiffness, d.speed_loop_damping, balancing_torque(tbm, mean_f), motors)
         motor_u = np.zeros(n)
         motor_u[list(motors)] = control.mean_torque
-        C, K = controlled_matrices(tbm, control)
+        C, K = kept_controlled_matrices(tbm, control)  # read-only, shared by the cases of one model
         f_static = mean_f + motor_u
         x_s = np.linalg.solve(K, f_static)
         check_meshes_in_compression(tbm, x_s)

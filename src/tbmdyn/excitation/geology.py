@@ -18,7 +18,9 @@ exactly (AR(1) with ``a = exp(-h/tau)``) on a **fixed time grid** ``t_n = n*h``,
 ``h = tau/GRID_PER_CORRELATION_TIME``, starting from the stationary distribution at t = 0, from
 one ``numpy.random.default_rng(seed)`` stream drawn in fixed blocks of nodes, and the factor is
 interpolated linearly between nodes. So the numbers depend only on the seed and the time, never
-on the time step or on how the times are chunked. Linear interpolation keeps the mean at exactly
+on the time step or on how the times are chunked; and a block once drawn in a process is kept for
+the next stream with the same seed and parameters (:mod:`tbmdyn.excitation.block_cache`: the
+same numbers, not drawn again). Linear interpolation keeps the mean at exactly
 1 and lowers the variance by about 1.6 % of sigma**2 at h = tau/20 (the CoV by < 1 %).
 ``cov = 0`` gives exactly 1. Times before 0 hold the t = 0 value.
 """
@@ -33,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from tbmdyn.errors import InputError
+from tbmdyn.excitation.block_cache import FLUCTUATION_BLOCKS, BlockCache, DrawnBlock
 from tbmdyn.machine.schema import Zone
 
 ZONES_KEY = "loads.geology.zones"
@@ -153,11 +156,15 @@ class Fluctuation:
     time range (used by the load kernel, which interpolates itself). Requests in increasing time
     are cheap (the generator moves forward, old blocks are dropped); a request before the
     retained window regenerates the stream from the seed, with identical numbers.
+
+    ``cache``: where drawn blocks are kept for other streams with the same parameters and seed
+    (:data:`~tbmdyn.excitation.block_cache.FLUCTUATION_BLOCKS`, the process's; None: none kept,
+    every block drawn).
     """
 
     def __init__(self, n_cutters: int, cov: float, correlation_time: float, seed: int,
                  grid_per_correlation_time: int = GRID_PER_CORRELATION_TIME,
-                 block_nodes: int = BLOCK_NODES):
+                 block_nodes: int = BLOCK_NODES, cache: BlockCache | None = FLUCTUATION_BLOCKS):
         if cov < 0 or not math.isfinite(cov):
             raise ValueError(f"Fluctuation: cov must be >= 0 (got {cov!r})")
         if not correlation_time > 0:
@@ -171,6 +178,9 @@ class Fluctuation:
         self._a = math.exp(-self.spacing / self.correlation_time)
         self._s = self.sigma * math.sqrt(1.0 - self._a**2)
         self._block = int(block_nodes)
+        self._cache = cache
+        self._key = (self.n_cutters, self.cov, self.correlation_time, int(grid_per_correlation_time), self._block,
+                     self.seed)
         self._reset()
 
     @property
@@ -179,17 +189,38 @@ class Fluctuation:
         return self.cov == 0.0
 
     def _reset(self) -> None:
-        self._rng = np.random.default_rng(self.seed)
+        self._rng: np.random.Generator | None = None  # made when a block is drawn (not taken from the cache)
+        self._rng_state: dict | None = None  # the generator's state after the last block taken from the cache
         self._next_block = 0
         self._x_last = np.zeros(self.n_cutters)
         self._blocks: list[np.ndarray] = []  # factor values of retained blocks, in order
         self._first_block = 0
 
+    def _generator(self) -> np.random.Generator:
+        """The stream's generator where the next block starts: from the seed, or from the state
+        after the last block taken from the cache."""
+        if self._rng is None:
+            self._rng = np.random.default_rng(self.seed)
+            if self._rng_state is not None:
+                self._rng.bit_generator.state = self._rng_state
+        return self._rng
+
     def _generate(self) -> None:
-        xi = self._rng.standard_normal((self._block, self.n_cutters))
-        x = _ou_block(xi, self._x_last, self._a, self._s, self.sigma, self._next_block == 0)
-        self._x_last = x[-1].copy()
-        self._blocks.append(np.exp(x - 0.5 * self.sigma**2))
+        """The next block: taken from the process's cache when drawn before, else drawn (and kept)."""
+        drawn = None if self._cache is None else self._cache.get(self._key, self._next_block)
+        if drawn is None:
+            rng = self._generator()
+            xi = rng.standard_normal((self._block, self.n_cutters))
+            x = _ou_block(xi, self._x_last, self._a, self._s, self.sigma, self._next_block == 0)
+            drawn = DrawnBlock(np.exp(x - 0.5 * self.sigma**2), rng.bit_generator.state, x[-1].copy())
+            drawn.factors.setflags(write=False)
+            drawn.x_last.setflags(write=False)
+            if self._cache is not None:
+                self._cache.put(self._key, self._next_block, drawn)
+        else:  # the generator goes on from the cached block's end when a block must be drawn
+            self._rng, self._rng_state = None, drawn.rng_state
+        self._x_last = drawn.x_last.copy()
+        self._blocks.append(drawn.factors)
         self._next_block += 1
 
     def _drop_below(self, block: int) -> None:
@@ -199,7 +230,8 @@ class Fluctuation:
 
     def window(self, t_min: float, t_max: float) -> tuple[int, np.ndarray]:
         """``(first_node, nodes)``: factor values at grid nodes ``first_node ...`` covering the
-        interval (at least two nodes; node n is at time ``n*spacing``)."""
+        interval (at least two nodes; node n is at time ``n*spacing``); read-only (a block may be
+        shared with other streams of the same seed)."""
         if self.constant:
             return 0, np.ones((2, self.n_cutters))
         n_lo = math.floor(max(t_min, 0.0) / self.spacing)
@@ -221,4 +253,4 @@ class Fluctuation:
         if self.constant or t.size == 0:
             return np.ones((t.size, self.n_cutters))
         first, nodes = self.window(float(t.min()), float(t.max()))
-        return _interp_nodes(t, nodes, first, self.spacing)
+        return _interp_nodes(t, np.array(nodes), first, self.spacing)  # a writable copy: one compiled variant

@@ -399,7 +399,7 @@ class CutterLoads:
                            self._cos_tilt, self._sin_tilt, self._on_split, self.normal_table,
                            self.rolling_table, self.zones.bottom, self.zones.top, self._bounds,
                            self._psi_c, self._psi_s, self._sector_arc, self.split_radius,
-                           np.ascontiguousarray(nodes.T), first, h, fluctuate,
+                           np.array(nodes.T, order="C"), first, h, fluctuate,  # writable: one variant
                            center, splits, res)
         return BodyLoads(t, center, splits, res)
 

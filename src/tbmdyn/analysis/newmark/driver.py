@@ -96,7 +96,8 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
             m.start(co[0], co[1])
 
     def chunk_terms(i_start: int, i_stop: int) -> list[tuple[np.ndarray, ...]]:
-        terms = [m.chunk_terms(t0, dt, i_start, i_stop) for m in models]
+        terms = shared_chunk_terms(models, t0, dt, i_start, i_stop) if not exact else [
+            m.chunk_terms(t0, dt, i_start, i_stop) for m in models]
         if exact:  # the exact scheme's step-end stiffness is the end state's (for the link forces)
             terms = [(t[0], m.cache.kstate[t[0], : max(m.n_mesh, 1)], *t[2:])
                      for m, t in zip(models, terms, strict=True)]
@@ -247,6 +248,28 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         link_forces=None if recorded[b] is None else recorded[b][0],
         link_stats=None if recorded[b] is None else recorded[b][1])
         for b in range(B)]
+
+
+def shared_chunk_terms(models: Sequence[SystemModel], t0: float, dt: float, i_start: int,
+                       i_stop: int) -> list[tuple[np.ndarray, ...]]:
+    """Each model's :meth:`SystemModel.chunk_terms`, computed once for the models whose meshes switch
+    alike (equal :meth:`~SystemModel.schedule_key`: a batch of machines that differ in a shaft
+    stiffness or an inertia, not in speed or mesh) and whose caches know the same states: the later
+    ones add the states the first one's chunk added, in its order, and take its terms, which are
+    then theirs bitwise (the schedule reads nothing else)."""
+    out: list[tuple[np.ndarray, ...]] = []
+    first: dict[tuple, int] = {}
+    for b, m in enumerate(models):
+        key = m.schedule_key()
+        j = None if key is None else first.get((key, m.known_states()))
+        if j is None:
+            if key is not None:
+                first[(key, m.known_states())] = b
+            out.append(m.chunk_terms(t0, dt, i_start, i_stop))
+        else:
+            m.adopt_states(models[j])
+            out.append(out[j])
+    return out
 
 
 def record_first_step(X: np.ndarray, V: np.ndarray, A: np.ndarray, kprev: np.ndarray, eprev: np.ndarray, *,

@@ -266,6 +266,26 @@ class SystemModel:
                 return slots, kstep, nsw, te
             cache.add(code)
 
+    def schedule_key(self) -> tuple | None:
+        """What :meth:`chunk_terms` gives besides this cache's known states: the meshes' timing
+        (frequency, phases, duties), their two stiffnesses and the TE amplitude, as plain data;
+        None without meshes (nothing to share)."""
+        mesh = self.mesh
+        if mesh is None:
+            return None
+        return (mesh.frequency_hz, mesh.phase.tobytes(), mesh.duty.tobytes(), mesh.k_high.tobytes(),
+                mesh.k_low.tobytes(), mesh.te_amplitude, self.use_te)
+
+    def known_states(self) -> bytes:
+        """The contact states of the cache's slots, in slot order (the slots :meth:`chunk_terms` gives)."""
+        return self.cache.known[: self.cache.count].tobytes()
+
+    def adopt_states(self, other: SystemModel) -> None:
+        """Add to this cache the states ``other``'s has beyond it, in ``other``'s slot order (the
+        caches had the same states): ``other``'s :meth:`chunk_terms` are then this model's too."""
+        for code in other.cache.known[self.cache.count: other.cache.count]:
+            self.cache.add(int(code))
+
     def initial_acceleration(self, f0: np.ndarray, slot: int, te: np.ndarray, t0: float) -> np.ndarray:
         """``a0`` if given, else ``M^-1 (f(t0) + f_mesh(t0) - C v0 - K(t0) x0)``.
 
