@@ -12,6 +12,7 @@ go with it) and per those values. A compiled model's matrices are not changed af
 
 from __future__ import annotations
 
+import os
 import threading
 import weakref
 from collections import OrderedDict
@@ -74,6 +75,10 @@ class PerObjectCache:
                 values.popitem(last=False)
         return value
 
+    def renew_lock(self) -> None:
+        """A new lock (in a forked child: another thread of the parent may have held the old one)."""
+        self._lock = threading.Lock()
+
     def clear(self) -> None:
         """Drop every value (and reset :attr:`hits`)."""
         with self._lock:
@@ -84,3 +89,4 @@ class PerObjectCache:
 CONTROLLED = PerObjectCache()
 """The time-domain ``(C, K)`` with the speed loops, per model matrices, damping model and loop gains
 (:func:`tbmdyn.analysis.response.controlled_matrices`), as read-only arrays."""
+os.register_at_fork(after_in_child=CONTROLLED.renew_lock)

@@ -17,6 +17,7 @@ Memory is bounded: the least recently used blocks are dropped once the blocks he
 
 from __future__ import annotations
 
+import os
 import threading
 from collections import OrderedDict
 from collections.abc import Hashable
@@ -96,6 +97,10 @@ class BlockCache:
                 _, dropped = self._items.popitem(last=False)
                 self._bytes -= dropped.nbytes
 
+    def renew_lock(self) -> None:
+        """A new lock (in a forked child: another thread of the parent may have held the old one)."""
+        self._lock = threading.Lock()
+
     def clear(self) -> None:
         """Drop every block (and reset :attr:`hits`)."""
         with self._lock:
@@ -106,3 +111,4 @@ class BlockCache:
 
 FLUCTUATION_BLOCKS = BlockCache()
 """The process's cache of drawn fluctuation blocks (:class:`~tbmdyn.excitation.geology.Fluctuation`)."""
+os.register_at_fork(after_in_child=FLUCTUATION_BLOCKS.renew_lock)

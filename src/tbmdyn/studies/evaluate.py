@@ -10,7 +10,10 @@ in chunks of :func:`chunk_size`).
 Per-case work that cases share is done once per worker (:mod:`tbmdyn.studies.case_models`): the
 validated base machine, the compiled model of every case that has the base's bodies, links and
 damping, the loads of cases that share them (:func:`evaluate_cases`), the realisations of one
-machine (:func:`evaluate_seeds`). When every time metric is a full-rate DOF statistic
+machine (:func:`evaluate_seeds`); below the API, a worker's process also keeps the fluctuation
+blocks of a load seed (:mod:`tbmdyn.excitation.block_cache`), the speed-loop matrices of a model the
+cases share (:mod:`tbmdyn.analysis.setup_cache`), and a batch integrates the contact schedule once
+for machines whose meshes switch alike. When every time metric is a full-rate DOF statistic
 (:func:`~tbmdyn.studies.metrics.full_rate_only`) the runs skip the output filter, whose output
 such metrics do not read: the values are bitwise those of the machine's own decimation.
 """
