@@ -8,7 +8,6 @@ from typing import Annotated
 
 import typer
 
-from tbmdyn.analysis.observability import status_with_reason
 from tbmdyn.cli.frame import ConfigOpt, JsonOpt, SetOpt, app, guarded, machine_from_options
 from tbmdyn.cli_output import dumps, make_console
 from tbmdyn.errors import InputError
@@ -109,6 +108,8 @@ def compare(measured: MeasuredOpt, sensors: SensorsOpt,
         sys.stdout.write(dumps(doc) + "\n")
     else:
         from rich.table import Table
+
+        from tbmdyn.analysis.observability import status_with_reason
 
         console = make_console()
         for f in mc.record.findings:
