@@ -17,7 +17,7 @@ report: $(STAMP)
 	@echo "open report/index.html"
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder --durations=25
 	$(BIN)/ruff check src tests benchmarks
 
 lint: $(STAMP)

@@ -141,3 +141,40 @@ def shared_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     assert stderr.strip().splitlines()[-1].startswith("wrote "), stderr
     assert "report:" not in stderr
     return root / "out"
+
+
+# --- the order of the files in an xdist run: the longest first --------------------------------------
+
+LONGEST_FIRST = (
+    "tests/test_report.py",  # first: it builds the shared report while the other worker runs the next file
+    "tests/test_measured_close_ml.py",
+    "tests/test_faults.py",
+    "tests/test_report_interactive.py",  # the shared report is built by now: no worker waits for it
+    "tests/test_measured.py",
+    "src/tbmdyn/report/build.py",
+    "tests/test_loader_property.py",
+    "tests/test_sweep.py",
+    "tests/test_studies.py",
+    "tests/test_issue13.py",
+    "tests/test_docs_build.py",
+    "tests/test_promises.py",
+    "examples/01_first_steps.ipynb",
+    "examples/02_design_study_motor_shaft.ipynb",
+    "examples/03_results_in_xarray_and_pandas.ipynb",
+)
+"""Files of more than ~10 s of a worker's time, longest first (``--durations=0`` summed by file, full
+run of 2026-12-22). ``make test`` distributes whole files (``--dist loadfile``) in collection order
+(``--no-loadscope-reorder``; xdist's own order is by number of tests, which sent the 7 tests of
+close-mode ML, the notebooks and ``write_report``'s example last, one worker running them while the
+other had finished)."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """In an xdist worker: the files of ``LONGEST_FIRST`` first, in that order (longest processing
+    time first balances the two workers); every other file after them, in pytest-randomly's shuffled
+    order, and the tests inside each file in its shuffled order (a stable sort). Each worker sorts the
+    same collection with the same seed, so the workers agree on it, as xdist requires."""
+    if not hasattr(config, "workerinput"):
+        return
+    rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(LONGEST_FIRST)))
