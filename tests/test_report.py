@@ -168,6 +168,10 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
                   "--disable-component-update", "--disable-sync", "--hide-scrollbars"]
 
 
+SHOT_HEIGHT = 30000
+"""Height of the browser window that shoots the full page, CSS px (the default report is ~31,000 tall)."""
+
+
 def chromium(profile: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run([str(CHROMIUM), *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args],
                           capture_output=True, text=True, timeout=120)
@@ -187,7 +191,11 @@ def require_chromium() -> None:
 def test_report_in_headless_chromium(report_dir: Path, modal_json: dict, tmp_path: Path) -> None:
     require_chromium()
     url = (report_dir / "index.html").resolve().as_uri()
-    proc = chromium(tmp_path / "profile", "--enable-logging=stderr", "--v=0", "--dump-dom", url)
+    # one run dumps the DOM and shoots the page (half scale, the first SHOT_HEIGHT CSS px): loading
+    # this 7.5 MB page costs Chromium ~8 CPU s, once instead of twice
+    shot = tmp_path / "report-full-page.png"
+    proc = chromium(tmp_path / "profile", "--enable-logging=stderr", "--v=0", "--force-device-scale-factor=0.5",
+                    f"--window-size=1400,{SHOT_HEIGHT}", f"--screenshot={shot}", "--dump-dom", url)
     assert proc.returncode == 0, proc.stderr[-2000:]
     # the page writes nothing to the console (errors, uncaught exceptions, logs)
     console = [line for line in proc.stderr.splitlines() if ":CONSOLE" in line]
@@ -211,11 +219,7 @@ def test_report_in_headless_chromium(report_dir: Path, modal_json: dict, tmp_pat
     assert [r["hz"] for r in rows[:10]] == want[:10]
     assert [r["shown"] for r in rows[:10]] == [f"{f:.2f}" for f in want[:10]]
 
-    shot = tmp_path / "report-full-page.png"
-    height = int(min(max(check["height"], 1000), 30000))
-    proc = chromium(tmp_path / "profile", "--force-device-scale-factor=0.5",
-                    f"--window-size=1400,{height}", f"--screenshot={shot}", url)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    height = int(min(max(check["height"], 1000), SHOT_HEIGHT))  # the part of the page in the shot
     from PIL import Image
 
     with Image.open(shot) as im:
