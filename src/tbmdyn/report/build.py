@@ -23,31 +23,25 @@ import time as _time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tbmdyn import __version__, api
-from tbmdyn.analysis.response import ResponseResult, check_output_size
+from tbmdyn.analysis.response import check_output_size
 from tbmdyn.display import ResultDisplay
 from tbmdyn.errors import InputError
 from tbmdyn.files import check_interrupt, write_text_atomic
 from tbmdyn.machine.describe import commented_toml
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.tbm import TBMModel
-from tbmdyn.report.export import EXPORT_FORMATS, export_mat
-from tbmdyn.report.figure_jobs import FigureJobs
-from tbmdyn.report.html import Page, escape, render_page
-from tbmdyn.report.paper import paper_comparison, paper_section
+from tbmdyn.report.export import EXPORT_FORMATS
+from tbmdyn.report.forked import Forked
 from tbmdyn.report.progress import NullStages, Stages
-from tbmdyn.report.sections.files import files_section
-from tbmdyn.report.sections.frequency import frequency_section
-from tbmdyn.report.sections.loads import REPORT_LINKS, loads_section
-from tbmdyn.report.sections.machine import machine_section
-from tbmdyn.report.sections.modal import modal_section
-from tbmdyn.report.sections.resonance import resonance_section
-from tbmdyn.report.sections.response import time_section
-from tbmdyn.report.sections.studies import studies_section
-from tbmdyn.report.sections.table3_fit import table3_fit_html
 from tbmdyn.report.single_file import check_single_file_target, inline_page
 from tbmdyn.report.staging import REPORT_MARKER, check_target, staging_dir, swap_into_place
+from tbmdyn.report.time_part import run_simulation, time_part
+
+if TYPE_CHECKING:
+    from tbmdyn.report.html import Page
 
 __all__ = ["ReportResult", "pack_report", "run_simulation", "write_compare_report", "write_report"]
 
@@ -97,21 +91,6 @@ def _checked(stages: Stages) -> Stages:
         check_interrupt()
 
     return stage
-
-
-def run_simulation(machine: Machine | TBMModel, duration: float,
-                   warnings: list[str]) -> tuple[ResponseResult | None, str]:
-    """:func:`tbmdyn.api.simulate` for ``duration`` s, and ``""``; when it fails (other than bad
-    input), ``None`` and the reason, which is also appended to ``warnings``. ``machine`` may be
-    its compiled model (the modal analysis's: not built again)."""
-    try:
-        return api.simulate(machine, duration=duration, save_links=list(REPORT_LINKS)), ""
-    except InputError:
-        raise
-    except Exception as exc:  # the rest of the report is still useful; say why it is missing
-        reason = f"time response unavailable: simulate failed ({exc.__class__.__name__}: {exc})"
-        warnings.append(reason)
-        return None, reason
 
 
 def write_report(machine, out_dir: str | Path, *, studies: bool = False,
@@ -221,11 +200,24 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     staging = staging_dir(target)
     warnings: list[str] = []
     status: dict[str, str] = {}
+    # the modules of the sections (matplotlib, scipy.signal, ...) are imported as they are needed: the
+    # time-response part imports its own in its child, beside the parent's (tbmdyn.report.forked)
+    from tbmdyn.report.figure_jobs import FigureJobs
+    from tbmdyn.report.html import Page, escape, render_page
+
     page = Page(staging, jobs=FigureJobs(), png=png)
+    timed: Forked | None = None
     try:
         (staging / "machine.toml").write_text(commented_toml(machine), encoding="utf-8")
         with stage("modal analysis"):
             report = api.modal(machine)
+        timed = Forked(lambda: time_part(staging, png, report, machine, duration, keep_response=bool(export)),
+                       parallel=page.jobs.parallel)
+        from tbmdyn.report.sections.frequency import frequency_section
+        from tbmdyn.report.sections.machine import machine_section
+        from tbmdyn.report.sections.modal import modal_section
+        from tbmdyn.report.sections.resonance import resonance_section
+
         with stage("machine schematic"):
             machine_html = machine_section(page, report.tbm, source, overrides)
             status["machine"] = "ok"
@@ -239,30 +231,36 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
             frequency_html = frequency_section(page, report)
             status["frequency-response"] = "ok"
         with stage(f"time response ({duration:g} s)"):
-            sim, reason = run_simulation(report.tbm, duration, warnings)
+            part = timed.result()  # the child's (or, without one, computed here)
+            warnings += part.warnings
+            page.interactive_ids += part.interactive_ids
+            reason = part.reason
         with stage("time-response figures"):
-            time_html = time_section(page, sim, reason, report, duration)
-            status["time-response"] = "ok" if sim is not None else reason
+            status["time-response"] = reason or "ok"
         sections = [("machine", machine_html), ("modal-analysis", modal_html),
                     ("resonance", resonance_html), ("frequency-response", frequency_html),
-                    ("time-response", time_html)]
+                    ("time-response", part.time_html)]
         with stage("loads and life"):
-            sections.append(("loads-and-life", loads_section(page, sim, reason, machine)))
-            status["loads-and-life"] = "ok" if sim is not None else reason
+            sections.append(("loads-and-life", part.loads_html))
+            status["loads-and-life"] = reason or "ok"
         if parsed_events:
             with stage("events"):
                 sections.append(("events", event_report_section(page, report.tbm, parsed_events)))
                 status["events"] = "ok"
         if studies or studies_quick:
+            from tbmdyn.report.sections.studies import studies_section
+
             with stage("parameter studies"):
                 studies_html, st = studies_section(page, machine, warnings,
                                                    quick_duration=duration if studies_quick else None)
                 status["parameter-studies"] = st
             sections.append(("parameter-studies", studies_html))
+        from tbmdyn.report.paper import paper_section
+        from tbmdyn.report.sections.table3_fit import table3_fit_html
+
         with stage("against the paper"):
             sections.append(("against-the-paper",
-                             paper_section(page, paper_comparison(report, sim, reason))
-                             + table3_fit_html(page, machine, warnings)))
+                             paper_section(page, part.paper) + table3_fit_html(page, machine, warnings)))
             status["against-the-paper"] = "ok"
         if record is not None:
             with stage("measured against the model"):
@@ -270,12 +268,16 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
                                                                               measured_band)))
                 status["measured-vs-model"] = "ok"
         if export:
+            from tbmdyn.report.export import export_mat
+
             with stage("exports"):
-                export_mat(staging, report, sim)
+                export_mat(staging, report, part.sim)
         with stage("writing index.html"):
             page.wait()  # the figures' files, saved in child processes
             (staging / REPORT_MARKER).write_text(json.dumps(
                 {"tbmdyn": __version__, "machine": machine.name}) + "\n", encoding="utf-8")
+            from tbmdyn.report.sections.files import files_section
+
             sections.append(("files", files_section(staging)))
             status["files"] = "ok"
             now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
@@ -292,6 +294,8 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         else:
             swap_into_place(staging, target)
     except BaseException:
+        if timed is not None:
+            timed.abandon()
         if page.jobs is not None:
             page.jobs.abandon()
         shutil.rmtree(staging, ignore_errors=True)
@@ -379,6 +383,8 @@ def write_compare_report(comparison, out_dir: str | Path, *, calibration=None,
     ``comparison`` is a :class:`tbmdyn.analysis.measured.MeasuredComparison`; ``calibration`` an
     optional :class:`tbmdyn.analysis.calibrate.Calibration` shown as the updated parameter table.
     """
+    from tbmdyn.report.html import Page, escape, render_page
+    from tbmdyn.report.sections.files import files_section
     from tbmdyn.report.sections.measured import measured_section
 
     t_start = _time.perf_counter()

@@ -125,6 +125,8 @@ class Page:
     png: bool = False
     """Also write every figure as ``figures/STEM.png`` (:data:`tbmdyn.style.PNG_DPI`), linked beside
     its SVG; by default only the SVG (vector: it prints and zooms sharp) is written."""
+    make_folders: bool = True
+    """Create ``figures/`` and ``data/`` (False: another page of the same folder made them)."""
 
     def wait(self) -> None:
         """Wait until every figure's files are written."""
@@ -146,8 +148,9 @@ class Page:
         return [f'<a href="figures/{stem}.{ext}">{ext.upper()}</a>' for ext in self.formats]
 
     def __post_init__(self) -> None:
-        (self.root / "figures").mkdir()
-        (self.root / "data").mkdir()
+        if self.make_folders:
+            (self.root / "figures").mkdir()
+            (self.root / "data").mkdir()
 
     def csv(self, frame: pd.DataFrame, name: str, *, index: bool = True,
             float_format: str | None = None) -> str:

@@ -9,11 +9,9 @@ from tbmdyn.analysis.life.parts import part_lives
 from tbmdyn.analysis.response_data import ResponseResult
 from tbmdyn.machine.schema import Machine
 from tbmdyn.report.html import Page, frame_table, unavailable
+from tbmdyn.report.time_part import REPORT_LINKS
 
 __all__ = ["REPORT_LINKS", "loads_section"]
-
-REPORT_LINKS = ("mesh*", "shaft*", "bearing.*", "split*.joint_axial", "shell.beam")
-"""The internal loads the report's time response saves for this section."""
 
 
 def loads_section(page: Page, sim: ResponseResult | None, reason: str, machine: Machine) -> str:

@@ -1,0 +1,108 @@
+"""A part of the report computed in a forked child process while the parent goes on.
+
+The report's time response (the simulation, its figures and CSVs, the loads-and-life section and
+the rows of the paper comparison that need it) depends on the modal analysis only, and its
+modules (:mod:`scipy.signal`, the response figures) are not needed by the sections before it.
+:class:`Forked` runs such a part in a child forked from the parent, which imports and computes it
+on the second core while the parent imports and draws the modal, Campbell and frequency
+sections: on two cores the parent's start-up (about 2.5 s of imports, one core idle) is no
+longer spent alone. The child writes its files into the same staging folder and sends back
+the part's value (HTML, warnings, a table) through a pipe, pickled.
+
+A child that fails or is killed (any exception, including bad input) leaves no value: the
+parent then computes the part itself, as a serial run does, so the files, the page and the
+errors raised are the same either way. Without ``os.fork`` or with one core the part is computed
+in place when its value is asked for.
+
+The parent's objects are frozen out of the child's garbage collector's sight
+(:func:`gc.freeze` for the fork, undone right after in the parent), as
+:mod:`tbmdyn.report.figure_jobs` does: a collection in the child would otherwise walk, and copy
+page by page, the parent's heap.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import pickle
+import signal
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+from tbmdyn.report.figure_jobs import usable_cores
+
+__all__ = ["Forked"]
+
+T = TypeVar("T")
+
+
+class Forked(Generic[T]):
+    """``work()`` started now in a forked child; :meth:`result` returns its value.
+
+    Parameters
+    ----------
+    work : callable
+        The part to compute: no arguments, returns a picklable value. It must not depend on what
+        the parent does after the fork (the child sees the parent's state at the fork).
+    parallel : bool
+        False: no child; :meth:`result` computes ``work()`` in place.
+    """
+
+    def __init__(self, work: Callable[[], T], *, parallel: bool = True):
+        self._work = work
+        self._pid: int | None = None
+        self._fd = -1
+        if parallel and hasattr(os, "fork") and usable_cores() > 1:
+            self._start()
+
+    @property
+    def forked(self) -> bool:
+        """A child is computing the part (until :meth:`result` or :meth:`abandon`)."""
+        return self._pid is not None
+
+    def _start(self) -> None:
+        read_fd, write_fd = os.pipe()
+        gc.freeze()  # the parent's objects out of the child's collector's sight
+        pid = os.fork()
+        if pid == 0:  # the child: compute, send, and leave without the parent's cleanup
+            code = 1
+            try:
+                os.close(read_fd)
+                signal.signal(signal.SIGINT, signal.SIG_DFL)  # an interrupt ends the child; the parent decides
+                payload = pickle.dumps(self._work(), protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(write_fd, "wb") as pipe:
+                    pipe.write(payload)
+                code = 0
+            finally:
+                os._exit(code)
+        gc.unfreeze()
+        os.close(write_fd)
+        self._pid, self._fd = pid, read_fd
+
+    def _receive(self) -> bytes | None:
+        """The child's pickled value, or None when it failed; the child collected."""
+        pid, self._pid = self._pid, None
+        with os.fdopen(self._fd, "rb") as pipe:
+            data = pipe.read()  # until the child closes its end (or dies)
+        _, status = os.waitpid(pid, 0)
+        return data if os.waitstatus_to_exitcode(status) == 0 and data else None
+
+    def result(self) -> T:
+        """The part's value: the child's, or computed here (no child, or the child failed)."""
+        if self._pid is not None:
+            data = self._receive()
+            if data is not None:
+                return pickle.loads(data)
+        return self._work()
+
+    def abandon(self) -> None:
+        """Stop the child (the report is being abandoned): kill and collect it."""
+        if self._pid is None:
+            return
+        pid, self._pid = self._pid, None
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (ProcessLookupError, ChildProcessError):
+            pass
+        os.close(self._fd)
