@@ -199,7 +199,8 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     target = check_single_file_target(out_dir) if single_file else check_target(out_dir)
     staging = staging_dir(target)
     warnings: list[str] = []
-    status: dict[str, str] = {}
+    status: dict[str, str] = dict.fromkeys(("machine", "modal-analysis", "resonance", "frequency-response"), "")
+    # (the reading order; each set when its section is made)
     # the modules of the sections (matplotlib, scipy.signal, ...) are imported as they are needed: the
     # time-response part imports its own in its child, beside the parent's (tbmdyn.report.forked)
     from tbmdyn.report.figure_jobs import FigureJobs
@@ -218,18 +219,20 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         from tbmdyn.report.sections.modal import modal_section
         from tbmdyn.report.sections.resonance import resonance_section
 
-        with stage("machine schematic"):
-            machine_html = machine_section(page, report.tbm, source, overrides)
-            status["machine"] = "ok"
-        with stage("modal figures"):
-            modal_html = modal_section(page, report)
-            status["modal-analysis"] = "ok"
-        with stage("Campbell diagram"):
-            resonance_html = resonance_section(page, report)
-            status["resonance"] = "ok"
+        # computed in the order of their figures' drawing cost, largest first (the figure children
+        # start on it while the parent goes on); the page keeps the reading order (`sections`)
         with stage("frequency response"):
             frequency_html = frequency_section(page, report)
             status["frequency-response"] = "ok"
+        with stage("modal figures"):
+            modal_html = modal_section(page, report)
+            status["modal-analysis"] = "ok"
+        with stage("machine schematic"):
+            machine_html = machine_section(page, report.tbm, source, overrides)
+            status["machine"] = "ok"
+        with stage("Campbell diagram"):
+            resonance_html = resonance_section(page, report)
+            status["resonance"] = "ok"
         with stage(f"time response ({duration:g} s)"):
             part = timed.result()  # the child's (or, without one, computed here)
             warnings += part.warnings

@@ -1,0 +1,96 @@
+"""The report's time-response part computed in a forked child (report/forked.py, report/time_part.py).
+
+References: the same work computed in the calling process (``parallel=False``, one core), and
+the report written with the part computed in place.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from tbmdyn.report import forked
+from tbmdyn.report.forked import Forked
+
+pytestmark = pytest.mark.skipif(not hasattr(os, "fork") or forked.usable_cores() < 2,
+                                reason="no fork, or one core: the part is always computed in place")
+
+
+def test_the_value_is_computed_by_a_child():
+    parent = os.getpid()
+    part = Forked(lambda: {"pid": os.getpid(), "values": list(range(5))})
+    assert part.forked
+    value = part.result()
+    assert value["pid"] != parent and value["values"] == [0, 1, 2, 3, 4]
+    assert not part.forked  # collected
+
+
+def test_without_parallel_it_is_computed_here():
+    part = Forked(os.getpid, parallel=False)
+    assert not part.forked and part.result() == os.getpid()
+
+
+def test_a_failing_child_leaves_the_work_to_the_parent():
+    parent = os.getpid()
+
+    def work() -> int:
+        if os.getpid() != parent:
+            raise RuntimeError("only in the child")
+        return os.getpid()
+
+    part = Forked(work)
+    assert part.forked
+    assert part.result() == parent  # the child's failure is not the answer: the parent computed it
+
+
+def test_an_error_of_the_work_itself_is_raised_in_the_parent():
+    def work() -> int:
+        raise ValueError("bad input")
+
+    part = Forked(work)
+    with pytest.raises(ValueError, match="bad input"):
+        part.result()
+
+
+def test_abandon_ends_the_child():
+    part = Forked(lambda: time.sleep(60))
+    pid = part._pid
+    part.abandon()
+    assert not part.forked
+    with pytest.raises(ChildProcessError):  # killed and already collected: no such child left
+        os.waitpid(pid, os.WNOHANG)
+
+
+def _files(root) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_the_time_part_from_a_child_is_the_part_computed_here(tmp_path, monkeypatch):
+    import matplotlib as mpl
+    import pandas as pd
+
+    from tbmdyn import api
+    from tbmdyn.report.time_part import time_part
+
+    monkeypatch.setitem(mpl.rcParams, "svg.hashsalt", "fixed")  # SVG ids are random per save otherwise
+    machine = api.load_machine(None)
+    report = api.modal(machine)
+    folders = {}
+    for name in ("child", "here"):
+        folders[name] = tmp_path / name
+        (folders[name] / "figures").mkdir(parents=True)
+        (folders[name] / "data").mkdir()
+    part = Forked(lambda: time_part(folders["child"], False, report, machine, 0.3))
+    assert part.forked
+    child = part.result()
+    here = time_part(folders["here"], False, report, machine, 0.3)
+    assert child.reason == here.reason == "" and child.warnings == here.warnings == []
+    assert child.time_html == here.time_html and child.loads_html == here.loads_html
+    assert child.interactive_ids == here.interactive_ids == ["plot-time_histories", "plot-spectra"]
+    pd.testing.assert_frame_equal(child.paper, here.paper)
+    assert child.sim is None and here.sim is None  # the response is sent back only for the export
+    a, b = _files(folders["child"]), _files(folders["here"])
+    assert len(a) >= 14 and a.keys() == b.keys()  # 7 figures, 7 CSVs
+    assert [k for k in a if a[k] != b[k]] == []
