@@ -11,7 +11,8 @@
    analysis and the 10 s time response (``api.modal`` + ``api.simulate``, kernels loaded); the
    ratio of the report's wall time to it.
 4. The same report in this process with a timer per stage (wall, this process's CPU and its figure
-   children's CPU), to show where the time goes; and the CPU bound of the whole: its CPU over the
+   children's CPU), to show where the time goes (the time-response part runs in a forked child
+   beside the sections before it, report/forked.py: its stage is the wait for that child); and the CPU bound of the whole: its CPU over the
    usable cores (figures are drawn in forked children while the page goes on).
 """
 

@@ -310,7 +310,7 @@ def test_interrupted_run_leaves_the_old_report_intact(tmp_path: Path, monkeypatc
     written = []
 
     def interrupted(*args, **kwargs):
-        # midway: the schematic and the machine data are already in the staging folder
+        # midway: the frequency section's data (computed first) are already in the staging folder
         staging = [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
         written.extend(f.name for s in staging for f in s.rglob("*") if f.is_file())
         raise KeyboardInterrupt
@@ -319,8 +319,8 @@ def test_interrupted_run_leaves_the_old_report_intact(tmp_path: Path, monkeypatc
     with pytest.raises(KeyboardInterrupt):
         rpt.write_report(None, out, duration=0.5)
     # figures' files are written by child processes (report/figure_jobs.py): at this instant the
-    # schematic may still be in flight; the machine file and the first data files are there
-    assert "machine.toml" in written and "bodies.csv" in written and "index.html" not in written
+    # first figures may still be in flight; the machine file and the first data files are there
+    assert "machine.toml" in written and "frf_F_Y.csv" in written and "index.html" not in written
     after = {p.relative_to(out).as_posix(): p.read_text(encoding="utf-8")
              for p in out.rglob("*") if p.is_file()}
     assert after == before
