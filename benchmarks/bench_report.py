@@ -12,8 +12,9 @@
    ratio of the report's wall time to it.
 4. The same report in this process with a timer per stage (wall, this process's CPU and its figure
    children's CPU), to show where the time goes (the time-response part runs in a forked child
-   beside the sections before it, report/forked.py: its stage is the wait for that child); and the CPU bound of the whole: its CPU over the
-   usable cores (figures are drawn in forked children while the page goes on).
+   beside the sections before it, report/forked.py: its stage is the wait for that child); and
+   the CPU bound of the whole: its CPU over the usable cores (figures are drawn in forked
+   children while the page goes on).
 """
 
 from __future__ import annotations

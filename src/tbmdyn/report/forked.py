@@ -26,6 +26,7 @@ import gc
 import os
 import pickle
 import signal
+import sys
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
@@ -69,6 +70,9 @@ class Forked(Generic[T]):
             try:
                 os.close(read_fd)
                 signal.signal(signal.SIGINT, signal.SIG_DFL)  # an interrupt ends the child; the parent decides
+                # nothing for the terminal: a progress display's proxy (or its lock, held by a
+                # thread of the parent at the fork) must not be touched by a warning printed here
+                sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (ends with the child)
                 payload = pickle.dumps(self._work(), protocol=pickle.HIGHEST_PROTOCOL)
                 with os.fdopen(write_fd, "wb") as pipe:
                     pipe.write(payload)
