@@ -63,6 +63,28 @@ def test_abandon_ends_the_child():
         os.waitpid(pid, os.WNOHANG)
 
 
+def test_an_interrupt_while_waiting_leaves_the_child_to_abandon():
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    part = Forked(lambda: time.sleep(60))
+    pid = part._pid
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.3)
+        with pytest.raises(KeyboardInterrupt):
+            part.result()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert part.forked  # still known, so the report's cleanup can stop it
+    part.abandon()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)
+
+
 def _files(root) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
 

@@ -84,12 +84,17 @@ class Forked(Generic[T]):
         self._pid, self._fd = pid, read_fd
 
     def _receive(self) -> bytes | None:
-        """The child's pickled value, or None when it failed; the child collected."""
-        pid, self._pid = self._pid, None
-        with os.fdopen(self._fd, "rb") as pipe:
+        """The child's pickled value, or None when it failed; the child collected. An interrupt
+        while waiting leaves the child to :meth:`abandon`."""
+        with os.fdopen(self._fd, "rb", closefd=False) as pipe:
             data = pipe.read()  # until the child closes its end (or dies)
-        _, status = os.waitpid(pid, 0)
+        _, status = os.waitpid(self._pid, 0)
+        self._close()
         return data if os.waitstatus_to_exitcode(status) == 0 and data else None
+
+    def _close(self) -> None:
+        self._pid = None
+        os.close(self._fd)
 
     def result(self) -> T:
         """The part's value: the child's, or computed here (no child, or the child failed)."""
@@ -103,10 +108,9 @@ class Forked(Generic[T]):
         """Stop the child (the report is being abandoned): kill and collect it."""
         if self._pid is None:
             return
-        pid, self._pid = self._pid, None
         try:
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
+            os.kill(self._pid, signal.SIGKILL)
+            os.waitpid(self._pid, 0)
         except (ProcessLookupError, ChildProcessError):
             pass
-        os.close(self._fd)
+        self._close()
