@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -29,6 +30,12 @@ __all__ = ["body_color", "link_table", "plot_schematic"]
 def body_color(body: str) -> str:
     """The colour of a body's group (:data:`tbmdyn.style.GROUP_COLORS`), the same in every figure."""
     return GROUP_COLORS.get(body_group(body), CYCLE[0])
+
+
+def link_group_color(group: str) -> str:
+    """The colour of a link group: its own, or one of the cycle chosen by a checksum of the name
+    (the same in every process, unlike ``hash``, which Python salts per process)."""
+    return LINK_GROUP_COLORS.get(group, CYCLE[zlib.crc32(group.encode()) % len(CYCLE)])
 
 
 def _link_endpoints(G_row: np.ndarray, dofs: Sequence[str]) -> list[str]:
@@ -171,7 +178,7 @@ def plot_schematic(tbm: TBMModel) -> Figure:
     grounded = set()
     group_offsets: dict[tuple[str, str], int] = {}
     for row in pairs.itertuples(index=False):
-        color = LINK_GROUP_COLORS.get(row.group, CYCLE[hash(row.group) % len(CYCLE)])
+        color = link_group_color(row.group)
         if row.body_b == "ground":
             grounded.add(row.body_a)
             continue
@@ -184,7 +191,7 @@ def plot_schematic(tbm: TBMModel) -> Figure:
         dy = 0.04 * k
         ax.plot([x0, x1], [y0 + dy, y1 + dy], color=color, lw=0.6 + 0.7 * min(int(row.n), 4),
                 alpha=0.85, zorder=1, solid_capstyle="round")
-    for name in grounded:
+    for name in sorted(grounded):  # (a set's order changes from process to process)
         x, y = pos[name]
         _draw_ground(ax, x, y)
     for body in model.bodies:
@@ -198,7 +205,7 @@ def plot_schematic(tbm: TBMModel) -> Figure:
     ax.set_ylim(min(ys) - 0.45, max(ys) + 0.3)
     ax.set_aspect("equal")
     counts = links["group"].value_counts()
-    handles = [Line2D([], [], color=LINK_GROUP_COLORS.get(g, CYCLE[hash(g) % len(CYCLE)]), lw=2,
+    handles = [Line2D([], [], color=link_group_color(g), lw=2,
                       label=f"{g} links ({counts[g]})") for g in counts.index]
     handles.append(Line2D([], [], color="#333333", lw=0.8, marker="_", ms=8,
                           label="link to ground / rock"))
