@@ -236,8 +236,16 @@ def test_concurrent_sweeps_on_one_store(tmp_path):
     (tmp_path / "link.nc").symlink_to(store)
     first = start([*SWEEP, "-o", store, "-j", "1", "--duration", "15"], tmp_path)
     assert wait_for(store.exists, 60)  # the first holds the lock now (it wrote the store, it is integrating)
-    second = start([*SWEEP, "-o", tmp_path / "link.nc", "-j", "1", "--duration", "15"], tmp_path)
-    rc2, _, err2 = finish(second)
+    # Frozen while it holds the lock, the first cannot finish before the second asks for it (it
+    # did, once in 16 full runs, after the sweeps got faster: the second then resumed a finished
+    # store and exited 0). The lock is the kernel's: a stopped process keeps it.
+    os.killpg(first.pid, signal.SIGSTOP)
+    try:
+        assert first.poll() is None, "the first sweep ended before it could be held"
+        second = start([*SWEEP, "-o", tmp_path / "link.nc", "-j", "1", "--duration", "15"], tmp_path)
+        rc2, _, err2 = finish(second)
+    finally:
+        os.killpg(first.pid, signal.SIGCONT)
     rc1, _, err1 = finish(first)
     assert rc1 == 0, err1
     assert rc2 == 2 and "another sweep is writing this store" in err2 and len(err2.strip().splitlines()) == 1
