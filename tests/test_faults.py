@@ -283,6 +283,24 @@ loss comes after one more case is done, so cases must be left then. With 8 cases
 ``160,170``) a quiet machine finished the first sweep's cases between two polls but one, and the
 second sweep all of them before its scheduler was stopped: exit 0 (loop 3 of 5 at load 2.6)."""
 
+SLOW_TASKS = """\
+import time
+from distributed.diagnostics.plugin import WorkerPlugin
+
+class HoldEachTask(WorkerPlugin):
+    def transition(self, key, start, finish, **kwargs):
+        if finish == "executing":
+            time.sleep(0.25)
+
+async def dask_setup(worker):
+    await worker.plugin_add(HoldEachTask(), name="hold-each-task")
+"""
+"""A worker preload that holds each task 0.25 s before it runs, for the worker and scheduler that
+are lost mid-sweep: 24 such cases take at least 6 s, against the 0.3 s between the test's looks at
+the store, so cases are certainly left when the loss comes. Without it the 24 cases of 1.5 s took
+about 1 s with the per-case caches: the worker had computed them all, and the client held every
+result, by the time the first was seen in the store (exit 0)."""
+
 
 @pytest.mark.slow
 def test_dask_cluster_faults(tmp_path):
@@ -312,6 +330,11 @@ def test_dask_cluster_faults(tmp_path):
         assert rc == 0, err
         assert all(s == "done" for s, _, _ in store_cases(work / "a.nc").values())
         # every worker lost mid-sweep: one line, exit 1, the finished cases kept
+        stop(worker)
+        (elsewhere / "hold_each_task.py").write_text(SLOW_TASKS)
+        slow_worker = ["worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
+                       "--no-dashboard", "--preload", "hold_each_task.py"]
+        worker = dask_cli(*slow_worker, cwd=elsewhere)
         store = work / "b.nc"
         proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", LOST_VARY, "--duration", "1.5"], work)
         assert wait_for(lambda: any(s == "done" for s, _, _ in store_cases(store).values()), 90)
@@ -321,8 +344,7 @@ def test_dask_cluster_faults(tmp_path):
         done = {k: v for k, v in store_cases(store).items() if v[0] == "done"}
         assert done
         # the scheduler lost mid-sweep: one line, exit 1, the finished cases kept
-        worker = dask_cli("worker", "--scheduler-file", sched_file, "--nthreads", "1", "--no-nanny",
-                          "--no-dashboard", cwd=elsewhere)
+        worker = dask_cli(*slow_worker, cwd=elsewhere)
         proc = start([*SWEEP, "-o", store, "--scheduler", sched_file, "--vary", LOST_VARY, "--duration", "1.5"], work)
         assert wait_for(lambda: len([v for v in store_cases(store).values() if v[0] == "done"]) > len(done), 90)
         stop(scheduler)

@@ -132,10 +132,14 @@ def test_the_speed_loop_matrices_are_kept_per_model_matrices(base):
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
     assert not np.array_equal(rs.kept_controlled_matrices(link, control)[0], C)  # the damping model is read
-    n = len(CONTROLLED)
-    del own, model  # the loop's last model is `own`
+    # the values go with their matrices (a cache of its own: the shared one also holds other tests'
+    # models, which a collection may drop at the same time)
+    held = PerObjectCache()
+    held.get(own.matrices, "C, K", list)
+    assert len(held) == 1
+    del own, model, got, want  # the loop's last model is `own`
     gc.collect()
-    assert len(CONTROLLED) == n - 1  # the values go with their matrices
+    assert len(held) == 0
     values = [cache.get(tbm.matrices, key, lambda k=key: [k]) for key in range(6)]  # bounded per object
     assert cache.get(tbm.matrices, 5, list) is values[5] and cache.get(tbm.matrices, 0, list) == []
 
