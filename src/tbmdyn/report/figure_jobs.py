@@ -26,6 +26,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from tbmdyn.report.children import end_with_parent
 from tbmdyn.style import save_figure
 
 __all__ = ["FigureJobs", "usable_cores"]
@@ -63,11 +64,13 @@ class FigureJobs:
     def _launch(self, limit: int) -> None:
         while self._pending and len(self._running) < limit:
             job = self._pending.pop(0)
+            parent = os.getpid()
             gc.freeze()  # the parent's objects out of the collector's sight: the child never scans them
             pid = os.fork()
             if pid == 0:  # the child: write the files and leave without running the parent's cleanup
                 code = 1
                 try:
+                    end_with_parent(parent)  # a parent killed outright cannot kill this child
                     gc.disable()  # short-lived: its cycles go with it (no collection touching the parent's pages)
                     save_figure(*job)
                     code = 0

@@ -30,6 +30,7 @@ import sys
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
+from tbmdyn.report.children import end_with_parent
 from tbmdyn.report.figure_jobs import usable_cores
 
 __all__ = ["Forked"]
@@ -63,11 +64,13 @@ class Forked(Generic[T]):
 
     def _start(self) -> None:
         read_fd, write_fd = os.pipe()
+        parent = os.getpid()
         gc.freeze()  # the parent's objects out of the child's collector's sight
         pid = os.fork()
         if pid == 0:  # the child: compute, send, and leave without the parent's cleanup
             code = 1
             try:
+                end_with_parent(parent)  # a parent killed outright cannot kill this child
                 os.close(read_fd)
                 signal.signal(signal.SIGINT, signal.SIG_DFL)  # an interrupt ends the child; the parent decides
                 # nothing for the terminal: a progress display's proxy (or its lock, held by a
