@@ -304,15 +304,23 @@ def atomic_path(path: str | Path, key: str = "output") -> Iterator[Path]:
     parent = target.parent if str(target.parent) else Path(".")
     suffix = ".part" + target.suffix
     remove_stale(target, suffix)
+    tmp_path: Path | None = None
     try:
-        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(target), suffix=suffix, dir=parent)
-    except OSError as exc:
-        raise InputError(f"cannot write here ({exc.strerror})", source=str(target), key=key) from None
-    os.close(fd)
-    tmp_path = Path(tmp)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
+        with deferred_signals():  # an interrupt in here is raised once `tmp_path` is set
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=temp_prefix(target), suffix=suffix, dir=parent)
+            except OSError as exc:
+                raise InputError(f"cannot write here ({exc.strerror})", source=str(target), key=key) from None
+            tmp_path = Path(tmp)
+            os.close(fd)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
+    except BaseException:  # not yet the caller's: not left behind
+        if tmp_path is not None:
+            with contextlib.suppress(OSError):
+                tmp_path.unlink()
+        raise
     try:
         try:
             yield tmp_path

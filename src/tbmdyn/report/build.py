@@ -197,18 +197,20 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     except InputError as exc:
         raise InputError(f"{exc.reason.partition(':')[0]}: use a shorter duration", key="duration") from None
     target = check_single_file_target(out_dir) if single_file else check_target(out_dir)
-    staging = staging_dir(target)
     warnings: list[str] = []
     status: dict[str, str] = dict.fromkeys(("machine", "modal-analysis", "resonance", "frequency-response"), "")
     # (the reading order; each set when its section is made)
     # the modules of the sections (matplotlib, scipy.signal, ...) are imported as they are needed: the
     # time-response part imports its own in its child, beside the parent's (tbmdyn.report.forked)
-    from tbmdyn.report.figure_jobs import FigureJobs
-    from tbmdyn.report.html import Page, escape, render_page
-
-    page = Page(staging, jobs=FigureJobs(), png=png)
     timed: Forked | None = None
-    try:
+    page = None
+    staging: Path | None = None
+    try:  # from the staging folder's creation on: an interrupt anywhere after it removes it
+        staging = staging_dir(target)
+        from tbmdyn.report.figure_jobs import FigureJobs
+        from tbmdyn.report.html import Page, escape, render_page
+
+        page = Page(staging, jobs=FigureJobs(), png=png)
         (staging / "machine.toml").write_text(commented_toml(machine), encoding="utf-8")
         with stage("modal analysis"):
             report = api.modal(machine)
@@ -299,9 +301,10 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
     except BaseException:
         if timed is not None:
             timed.abandon()
-        if page.jobs is not None:
+        if page is not None and page.jobs is not None:
             page.jobs.abandon()
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
         raise
     return ReportResult(directory=target.parent if single_file else target,
                         index=target if single_file else target / "index.html",
@@ -392,8 +395,9 @@ def write_compare_report(comparison, out_dir: str | Path, *, calibration=None,
 
     t_start = _time.perf_counter()
     target = check_target(out_dir)
-    staging = staging_dir(target)
-    try:
+    staging: Path | None = None
+    try:  # from the staging folder's creation on (see write_report)
+        staging = staging_dir(target)
         page = Page(staging, png=True)  # three figures: both formats, as before
         html_text = measured_section(page, comparison, calibration)
         (staging / REPORT_MARKER).write_text(json.dumps({"tbmdyn": __version__, "compare": True}) + "\n",
@@ -405,7 +409,8 @@ def write_compare_report(comparison, out_dir: str | Path, *, calibration=None,
         (staging / "index.html").write_text(text, encoding="utf-8")
         swap_into_place(staging, target)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
         raise
     return ReportResult(directory=target, index=target / "index.html", seconds=_time.perf_counter() - t_start,
                         warnings=list(comparison.record.findings),

@@ -60,15 +60,22 @@ def staging_dir(target: Path) -> Path:
     """A new, empty ``.NAME.<random>.partial`` folder beside ``target`` (mode as a mkdir would)."""
     remove_stale(target, ".partial")  # left by a killed run
     remove_stale(target, ".old")
+    tmp: Path | None = None
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=".partial",
-                                    dir=target.parent))
-    except OSError as exc:
-        raise InputError(f"cannot write here ({exc.strerror or exc})", source=str(target),
-                         key=KEY) from None
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)
+        with deferred_signals():  # an interrupt in here is raised after `tmp` is set, below
+            try:
+                tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(target), suffix=".partial",
+                                            dir=target.parent))
+            except OSError as exc:
+                raise InputError(f"cannot write here ({exc.strerror or exc})", source=str(target),
+                                 key=KEY) from None
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o777 & ~umask)
+    except BaseException:  # an interrupt before the caller holds the folder: it is not left behind
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
     return tmp
 
 

@@ -145,7 +145,10 @@ def _keep_taps(path: Path | None, taps: np.ndarray) -> None:
         with os.fdopen(fd, "wb") as fh:
             np.save(fh, taps, allow_pickle=False)
         os.replace(tmp, path)  # whole or not at all: a reader never sees a half-written file
+        tmp = None
     except OSError:  # a read-only home: designed again next time
+        pass
+    finally:  # an interrupt mid-write included
         if tmp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
