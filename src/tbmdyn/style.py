@@ -2,7 +2,9 @@
 
 Figures are built without :mod:`matplotlib.pyplot` (no GUI backend, no global figure state).
 The palette is Okabe & Ito's, safe for the common colour-vision deficiencies; heat maps use
-``cividis``. :func:`save_figure` writes a figure as SVG and PNG.
+``cividis``. :func:`save_figure` writes a figure as SVG and PNG; before it draws, the minor ticks
+of every logarithmic axis become one marker line per axis (:func:`merge_log_minor_ticks`: the same
+marks, a fraction of the drawing cost).
 """
 
 from __future__ import annotations
@@ -13,8 +15,12 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib as mpl
+import numpy as np
 from cycler import cycler
+from matplotlib.axis import Axis
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import NullLocator
 
 # -----------------------------------------------------------------------------
 
@@ -102,12 +108,102 @@ def styled(fn: Callable[..., Figure]) -> Callable[..., Figure]:
     return wrapper
 
 
+def _in_view(axis: Axis, locs: np.ndarray) -> np.ndarray:
+    """The ``locs`` an axis draws ticks at: inside its view interval in the scale's coordinates,
+    up to 1e-10 of the interval (the rule of :meth:`matplotlib.axis.Axis._update_ticks`)."""
+    transform = axis.get_transform()
+    low, high = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scaled = transform.transform(locs)
+    slack = (high - low) * 1e-10
+    return locs[np.isfinite(scaled) & (scaled >= low - slack) & (scaled <= high + slack)]
+
+
+def _mark_minor_ticks(axis: Axis) -> bool:
+    """Draw ``axis``'s minor tick marks as one marker line per side; True: its own minor ticks
+    are now to be removed. False (nothing added) when they show more than marks (a label, a grid
+    line) or the axis is not logarithmic."""
+    ax = axis.axes
+    if (axis.get_scale() != "log" or not axis.get_visible() or ax.get_aspect() != "auto"
+            or isinstance(axis.get_minor_locator(), NullLocator)):
+        return False
+    locs = _in_view(axis, np.asarray(axis.get_minorticklocs(), float))
+    labels = axis.get_minor_formatter().format_ticks(list(locs)) if locs.size else []
+    sample = axis.get_minor_ticks(1)[0]  # one tick, for the marks' style as matplotlib sets it
+    if any(labels) and (sample.label1.get_visible() or sample.label2.get_visible()):
+        return False
+    if sample.gridline.get_visible():
+        return False
+    x_axis = axis.axis_name == "x"
+    for side, mark in ((0.0, sample.tick1line), (1.0, sample.tick2line)):
+        if not (mark.get_visible() and locs.size):
+            continue
+        across = np.full(locs.size, side)
+        which = "tick1" if side == 0.0 else "tick2"
+        transform = ax.get_xaxis_transform(which) if x_axis else ax.get_yaxis_transform(which)
+        line = Line2D(*((locs, across) if x_axis else (across, locs)), transform=transform,
+                      linestyle="none", marker=mark.get_marker(), markersize=mark.get_markersize(),
+                      markeredgewidth=mark.get_markeredgewidth(), markeredgecolor=mark.get_markeredgecolor(),
+                      color=mark.get_color(), alpha=mark.get_alpha(), zorder=axis.get_zorder(),
+                      clip_on=False)
+        ax.add_artist(line)
+    return True
+
+
+def merge_log_minor_ticks(fig: Figure) -> int:
+    """Draw the minor ticks of each logarithmic axis of ``fig`` as one marker line per side.
+
+    Matplotlib draws every tick as its own artist (two marks, a grid line, two labels, made and
+    laid out one by one): a log axis over 8 decades has about 60 minor ticks, and in the report's
+    FRF grid they cost more than half of the figure's drawing time. Their marks are drawn instead
+    at the same positions (the minor locator's, in the view interval), with the same marker, size,
+    width, colour and side, by one :class:`~matplotlib.lines.Line2D` each; the axis then has no
+    minor ticks of its own. Axes whose minor ticks have a visible label or grid line keep them.
+    The view limits must be final (call it just before drawing); data limits are not touched.
+
+    Returns
+    -------
+    int
+        The number of axes changed.
+    """
+    # every axis's marks first: shared axes share one minor locator, which is emptied after
+    merged = [axis for ax in fig.axes if ax.get_visible() for axis in (ax.xaxis, ax.yaxis)
+              if _mark_minor_ticks(axis)]
+    for axis in merged:
+        axis.set_minor_locator(NullLocator())
+    return len(merged)
+
+
+@functools.cache
+def warm_up_drawing() -> None:
+    """Draw one small figure in the tbmdyn style to SVG in memory, once per process.
+
+    It fills what matplotlib builds on first use: the fonts of the style (regular and bold) and
+    their glyphs, the font look-ups, and the mathtext parser (its grammar is built on the first
+    ``$...$`` label: the log axes' ``10^k`` tick labels) with the common tick labels. A process that
+    forks figure children calls it before the first fork: each child then starts with the caches
+    instead of building them again (about 0.15 s of CPU per child with log axes, measured).
+    """
+    import io
+
+    with mpl.rc_context(STYLE):
+        fig = Figure(figsize=(3.0, 2.0), layout="constrained")
+        ax = fig.subplots()
+        ax.loglog([1e-16, 1e16], [1e-16, 1e16], label="warm-up")
+        ax.set_title("warm-up")
+        ax.set_xlabel("x (Hz)")
+        ax.legend()
+        fig.savefig(io.BytesIO(), format="svg")
+
+
 def save_figure(fig: Figure, directory: str | Path, stem: str,
                 formats: Sequence[str] = ("svg", "png")) -> dict[str, Path]:
-    """Write ``fig`` as ``directory/stem.svg`` and ``.png``; return the paths by format."""
+    """Write ``fig`` as ``directory/stem.svg`` and ``.png``; return the paths by format. The minor
+    ticks of its log axes are merged first (:func:`merge_log_minor_ticks`)."""
     directory = Path(directory)
     out = {}
     with mpl.rc_context(STYLE):
+        merge_log_minor_ticks(fig)
         for i, fmt in enumerate(formats):
             path = directory / f"{stem}.{fmt}"
             fig.savefig(path, format=fmt, dpi=PNG_DPI, facecolor="white",

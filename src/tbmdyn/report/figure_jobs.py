@@ -12,7 +12,9 @@ run's. Without ``os.fork`` (or with one core) figures are saved in place.
 
 The parent's objects are frozen out of the garbage collector's sight for each fork
 (:func:`gc.freeze`, undone right after) and a child collects nothing (it lives for one figure):
-a collection in the child would walk, and copy page by page, the parent's whole heap. Measured on
+a collection in the child would walk, and copy page by page, the parent's whole heap. Before the
+first fork the parent draws one small figure (:func:`tbmdyn.style.warm_up_drawing`), so that no
+child builds matplotlib's font and mathtext caches again. Measured on
 the default report, alternating in one process: figure children 9.5-9.8 s of CPU against
 10.3-10.5 s without, the parent 4.1-4.3 s against 5.2 s.
 """
@@ -26,7 +28,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from tbmdyn.style import save_figure
+from tbmdyn.style import save_figure, warm_up_drawing
 
 __all__ = ["FigureJobs", "usable_cores"]
 
@@ -46,6 +48,8 @@ class FigureJobs:
         self.workers = max(1, min(4, usable_cores() if workers is None else workers))
         self._running: dict[int, _Job] = {}
         self._pending: list[_Job] = []
+        if self.parallel:
+            warm_up_drawing()  # matplotlib's font and mathtext caches built once, inherited by every child
 
     @property
     def parallel(self) -> bool:
