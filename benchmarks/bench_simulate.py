@@ -63,7 +63,7 @@ def run_command(args: list[str]) -> tuple[float, float, float]:
 N_STEPS = 600_000
 
 
-def _kernel_seconds(n_steps: int, repeats: int = 3) -> float:
+def kernel_seconds(n_steps: int, repeats: int = 3) -> float:
     """Seconds of :func:`tbmdyn.analysis.newmark.integrate` alone for ``n_steps`` steps of the
     default machine (every 10th step kept, no filter: the bare kernel), in this process, best of
     ``repeats``."""
@@ -81,7 +81,7 @@ def run() -> list[dict]:
         runs, kernels = [], []
         for _ in range(3):  # the kernel alone between the commands: both see the same minutes' load
             runs.append(run_command(["simulate", "-o", out, "--duration", "60", "--dt", "1e-4"]))
-            kernels.append(_kernel_seconds(N_STEPS, repeats=1))
+            kernels.append(kernel_seconds(N_STEPS, repeats=1))
         walls, cpus = [r[0] for r in runs], [r[2] for r in runs]
         best, cpu, kernel = min(walls), min(cpus), min(kernels)
         rows.append({"metric": "tbmdyn simulate, 60 s at dt=1e-4 (6e5 steps), output every 10",

@@ -96,10 +96,10 @@ def main(duration: str = "60") -> None:
     out.unlink(missing_ok=True)
     table = {label: list(v) for label, v in acc.items()}  # before the kernel alone adds to the kernel's row
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from benchmarks.bench_simulate import _kernel_seconds
+    from benchmarks.bench_simulate import kernel_seconds
 
     steps = round(float(duration) / 1e-4)
-    kernel = _kernel_seconds(steps)
+    kernel = kernel_seconds(steps)
     print(f"load average {os.getloadavg()[0]:.1f}; `import tbmdyn.cli` {cli_import:.2f} s; run 1 (fresh): {w1:.2f} s "
           f"wall, {c1:.2f} s CPU; run 2 (same process): {w2:.2f} s wall, {c2:.2f} s CPU; imports in the command and "
           f"kernel loading ~ {w1 - w2:.2f} s wall, {c1 - c2:.2f} s CPU")
