@@ -36,11 +36,14 @@ import resource, sys
 {body}
 print(sum(resource.getrusage(resource.RUSAGE_SELF)[:2]))
 """
+_OTHERS = "import typer, pydantic, h5netcdf, h5py._hl.dims, rich.console, rich.table, tomllib"
+_NUMBA = "from tbmdyn.analysis.newmark.kernels import cycles_high\ncycles_high(0.5, 0.3)"
 FLOORS = {
     "a fresh interpreter (python -c pass)": "pass",
     "+ import numpy": "import numpy",
-    "+ numba: import, first cached dispatch (one tbmdyn kernel)":
-        "from tbmdyn.analysis.newmark.kernels import cycles_high\ncycles_high(0.5, 0.3)",
+    "+ numba: import, first cached dispatch (one tbmdyn kernel)": _NUMBA,
+    "+ typer, pydantic, h5netcdf, rich (every third-party import of simulate)": f"{_NUMBA}\n{_OTHERS}",
+    "the same without numba (what kernels compiled ahead of time would leave)": f"import numpy\n{_OTHERS}",
 }
 
 
@@ -103,10 +106,12 @@ def run() -> list[dict]:
     for label, value in floors.items():
         rows.append({"metric": f"floor: {label}", "value": value, "unit": "s CPU",
                      "note": f"fresh process, best of {REPEATS}"})
-    numba_floor = list(floors.values())[-1]
-    rows.append({"metric": "floor + the kernel alone", "value": numba_floor + kernel, "unit": "s",
-                 "note": "what the command costs on its critical path before tbmdyn's own start-up, typer, "
-                         "pydantic, h5py, the write and the summary"})
+    libraries = list(floors.values())[3]
+    rows.append({"metric": "libraries' floor + the kernel alone", "value": libraries + kernel, "unit": "s",
+                 "note": "the command's serial critical path before any of tbmdyn's own work (its imports, set-up, "
+                         "the write, the summary); compare with the target"})
+    rows.append({"metric": "the command's CPU / 2 cores", "value": cpu / 2, "unit": "s",
+                 "note": "a lower bound of the wall time even if every phase ran in parallel on both cores"})
     doc = fresh_phases()
     rows.append({"metric": "breakdown: interpreter start", "value": doc["interpreter_start_cpu"], "unit": "s CPU",
                  "note": f"one fresh run, load average {doc['load_average']:.1f}"})

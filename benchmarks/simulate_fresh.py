@@ -42,6 +42,7 @@ PHASES = [  # (module, attribute path, label); several entries may share a label
     ("tbmdyn.analysis.newmark.packing", "SystemModel.chunk_terms", "contact schedule per chunk"),
     ("numba.core.caching", "Cache.load_overload", "numba cached-kernel load"),
     ("tbmdyn.analysis.newmark.driver", "newmark_chunk", "Newmark kernel"),
+    ("tbmdyn.analysis.newmark.driver", "_integrate", "Newmark driver (buffers, statistics arrays, force checks)"),
     ("tbmdyn.excitation.loads", "CutterLoads.body_loads", "load generation (loads thread)"),
     ("tbmdyn.analysis.response", "generalized_rows", "load generation (loads thread)"),
     ("tbmdyn.analysis.newmark.decimate", "FirDecimator.push", "FIR decimation (FIR thread)"),
