@@ -214,8 +214,8 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         (staging / "machine.toml").write_text(commented_toml(machine), encoding="utf-8")
         with stage("modal analysis"):
             report = api.modal(machine)
-        timed = Forked(lambda: time_part(staging, png, report, machine, duration, keep_response=bool(export)),
-                       parallel=page.jobs.parallel)
+        timed = Forked(lambda: time_part(staging, png, report, machine, duration, keep_response=bool(export),
+                                         hand_over=True), parallel=page.jobs.parallel)
         from tbmdyn.report.sections.frequency import frequency_section
         from tbmdyn.report.sections.machine import machine_section
         from tbmdyn.report.sections.modal import modal_section
@@ -236,7 +236,10 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
             resonance_html = resonance_section(page, report)
             status["resonance"] = "ok"
         with stage(f"time response ({duration:g} s)"):
-            part = timed.result()  # the child's (or, without one, computed here)
+            part = timed.result(while_waiting=page.jobs.tend)  # the child's (or, without one, computed
+            # here); the figures queued meanwhile are drawn on the core the child leaves
+            for job in part.figures:  # the part's figures, drawn by the report's figure children
+                page.jobs.save(*job)
             warnings += part.warnings
             page.interactive_ids += part.interactive_ids
             reason = part.reason

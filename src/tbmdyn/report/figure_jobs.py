@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from tbmdyn.report.children import end_with_parent
 from tbmdyn.style import save_figure, warm_up_drawing
 
-__all__ = ["FigureJobs", "usable_cores"]
+__all__ = ["FigureJobs", "HeldFigures", "usable_cores"]
 
 _Job = tuple[Figure, Path, str, tuple[str, ...]]
 """A figure, its folder, its file stem and its formats."""
@@ -64,6 +64,12 @@ class FigureJobs:
         self._pending.append((fig, directory, stem, tuple(formats)))
         self._collect_finished()
         self._launch(self.workers - 1)  # the parent keeps one core while it computes
+
+    def tend(self) -> None:
+        """Collect the children that finished and start queued figures, one core kept for other
+        work (called while the parent waits for a forked part of the report that holds a core)."""
+        self._collect_finished()
+        self._launch(self.workers - 1)
 
     def _launch(self, limit: int) -> None:
         while self._pending and len(self._running) < limit:
@@ -115,3 +121,25 @@ class FigureJobs:
             except (ProcessLookupError, ChildProcessError):
                 pass
             self._running.pop(pid, None)
+
+
+class HeldFigures:
+    """Figures kept instead of saved, for another process to save: the report's forked
+    time-response part (:mod:`tbmdyn.report.time_part`) hands its figures back with its value,
+    and the report's :class:`FigureJobs` saves them beside its own, so that no figure is drawn
+    serially in that part while the cores could draw it in parallel.
+
+    A figure survives the pickling unchanged: its files saved after a round trip are the bytes
+    of the files saved from the original (tests/test_report_forked.py).
+    """
+
+    def __init__(self) -> None:
+        self.jobs: list[_Job] = []
+        """The figures kept, in the order they were made: (figure, folder, file stem, formats)."""
+
+    def save(self, fig: Figure, directory: Path, stem: str, formats: Sequence[str] = ("svg", "png")) -> None:
+        """Keep ``fig`` to be saved as ``directory/stem.FMT`` for each of ``formats``."""
+        self.jobs.append((fig, Path(directory), stem, tuple(formats)))
+
+    def wait(self) -> None:
+        """Nothing to wait for: the figures are saved by whoever takes :attr:`jobs`."""

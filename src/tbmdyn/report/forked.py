@@ -25,6 +25,7 @@ from __future__ import annotations
 import gc
 import os
 import pickle
+import select
 import signal
 import sys
 from collections.abc import Callable
@@ -36,6 +37,22 @@ from tbmdyn.report.figure_jobs import usable_cores
 __all__ = ["Forked"]
 
 T = TypeVar("T")
+
+WAIT_POLL_S = 0.05
+"""Seconds between two calls of :meth:`Forked.result`'s ``while_waiting`` while the child computes."""
+
+
+def _unpickled(data: bytes):
+    """``pickle.loads(data)`` with the garbage collector paused: a value of many objects (the
+    time part's figures: 13 MB) otherwise sets off collections of the parent's whole heap while
+    it is built (0.6 s measured for the default report, against 0.1 s paused)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return pickle.loads(data)
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class Forked(Generic[T]):
@@ -86,11 +103,19 @@ class Forked(Generic[T]):
         os.close(write_fd)
         self._pid, self._fd = pid, read_fd
 
-    def _receive(self) -> bytes | None:
+    def _receive(self, while_waiting: Callable[[], None] | None) -> bytes | None:
         """The child's pickled value, or None when it failed; the child collected. An interrupt
         while waiting leaves the child to :meth:`abandon`."""
-        with os.fdopen(self._fd, "rb", closefd=False) as pipe:
-            data = pipe.read()  # until the child closes its end (or dies)
+        chunks = []
+        while True:  # until the child closes its end (or dies)
+            if while_waiting is not None and not select.select([self._fd], [], [], WAIT_POLL_S)[0]:
+                while_waiting()
+                continue
+            chunk = os.read(self._fd, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+        data = b"".join(chunks)
         _, status = os.waitpid(self._pid, 0)
         self._close()
         return data if os.waitstatus_to_exitcode(status) == 0 and data else None
@@ -99,12 +124,14 @@ class Forked(Generic[T]):
         self._pid = None
         os.close(self._fd)
 
-    def result(self) -> T:
-        """The part's value: the child's, or computed here (no child, or the child failed)."""
+    def result(self, while_waiting: Callable[[], None] | None = None) -> T:
+        """The part's value: the child's, or computed here (no child, or the child failed).
+        ``while_waiting`` is called every :data:`WAIT_POLL_S` s until the child's value comes (the
+        report's figure children are tended meanwhile)."""
         if self._pid is not None:
-            data = self._receive()
+            data = self._receive(while_waiting)
             if data is not None:
-                return pickle.loads(data)
+                return _unpickled(data)
         return self._work()
 
     def abandon(self) -> None:

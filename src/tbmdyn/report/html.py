@@ -25,7 +25,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from tbmdyn.files import deferred_signals
-from tbmdyn.report.figure_jobs import FigureJobs
+from tbmdyn.report.figure_jobs import FigureJobs, HeldFigures
 from tbmdyn.report.interactive import RENDER, figure_html, plotly_script
 from tbmdyn.style import save_figure
 
@@ -119,9 +119,10 @@ class Page:
     figure_time: float = 0.0
     interactive_ids: list[str] = field(default_factory=list)
     """The ``id`` of every interactive figure on the page, in order."""
-    jobs: FigureJobs | None = None
+    jobs: FigureJobs | HeldFigures | None = None
     """Saves the figures' files in child processes (:mod:`tbmdyn.report.figure_jobs`); None: in
-    place. With jobs, the files exist once :meth:`wait` returns."""
+    place. With jobs, the files exist once :meth:`wait` returns; with held figures, once the
+    process that takes them saved them."""
     png: bool = False
     """Also write every figure as ``figures/STEM.png`` (:data:`tbmdyn.style.PNG_DPI`), linked beside
     its SVG; by default only the SVG (vector: it prints and zooms sharp) is written."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -45,6 +46,9 @@ class TimePart:
     """The ``id`` of each interactive figure of the two sections, in page order."""
     sim: ResponseResult | None = None
     """The response itself, only when asked for (``keep_response``: the ``.mat`` export)."""
+    figures: list[tuple[Any, Path, str, tuple[str, ...]]] = field(default_factory=list)
+    """The two sections' figures, not yet saved (``hand_over``): ``(figure, folder, file stem,
+    formats)`` for :meth:`tbmdyn.report.figure_jobs.FigureJobs.save`, in page order."""
 
 
 def run_simulation(machine: Machine | TBMModel, duration: float,
@@ -63,19 +67,23 @@ def run_simulation(machine: Machine | TBMModel, duration: float,
 
 
 def time_part(staging: Path, png: bool, report: api.ModalReport, machine: Machine, duration: float, *,
-              keep_response: bool = False) -> TimePart:
+              keep_response: bool = False, hand_over: bool = False) -> TimePart:
     """The time response of ``report.tbm`` for ``duration`` s and its two sections, written into
-    ``staging`` (figures saved in place: SVG, and PNG with ``png``)."""
+    ``staging`` (figures: SVG, and PNG with ``png``). The figures are saved in place, or, with
+    ``hand_over``, returned unsaved in :attr:`TimePart.figures` (the report's figure children
+    save them in parallel, beside its other figures: in place they were most of this part's time)."""
+    from tbmdyn.report.figure_jobs import HeldFigures
     from tbmdyn.report.html import Page
     from tbmdyn.report.paper import paper_comparison
     from tbmdyn.report.sections.loads import loads_section
     from tbmdyn.report.sections.response import time_section
 
-    page = Page(staging, png=png, make_folders=False)
+    held = HeldFigures() if hand_over else None
+    page = Page(staging, png=png, make_folders=False, jobs=held)
     warnings: list[str] = []
     sim, reason = run_simulation(report.tbm, duration, warnings)
     time_html = time_section(page, sim, reason, report, duration)
     loads_html = loads_section(page, sim, reason, machine)
     return TimePart(time_html=time_html, loads_html=loads_html, paper=paper_comparison(report, sim, reason),
                     reason=reason, warnings=warnings, interactive_ids=list(page.interactive_ids),
-                    sim=sim if keep_response else None)
+                    sim=sim if keep_response else None, figures=held.jobs if held is not None else [])
