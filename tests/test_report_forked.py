@@ -116,3 +116,47 @@ def test_the_time_part_from_a_child_is_the_part_computed_here(tmp_path, monkeypa
     a, b = _files(folders["child"]), _files(folders["here"])
     assert len(a) >= 14 and a.keys() == b.keys()  # 7 figures, 7 CSVs
     assert [k for k in a if a[k] != b[k]] == []
+
+
+def test_while_waiting_is_called_until_the_childs_value_comes():
+    calls = []
+    part = Forked(lambda: time.sleep(0.5) or "done")
+    assert part.result(while_waiting=lambda: calls.append(time.perf_counter())) == "done"
+    # 0.5 s of the child's work polled every WAIT_POLL_S = 0.05 s: about 10 calls; at least 3 on
+    # a loaded machine (a poll may return late, never early), none once the value is there
+    assert len(calls) >= 3
+    assert not part.forked
+
+
+def test_figures_handed_over_by_the_child_save_the_files_the_child_would_write(tmp_path, monkeypatch):
+    """The report's time part hands its figures, pickled with its value, to the report's figure
+    children (``hand_over``): their files are the bytes of the part's figures saved in place."""
+    import matplotlib as mpl
+
+    from tbmdyn import api
+    from tbmdyn.report.figure_jobs import FigureJobs
+    from tbmdyn.report.time_part import time_part
+
+    monkeypatch.setitem(mpl.rcParams, "svg.hashsalt", "fixed")  # SVG ids are random per save otherwise
+    machine = api.load_machine(None)
+    report = api.modal(machine)
+    folders = {}
+    for name in ("handed", "here"):
+        folders[name] = tmp_path / name
+        (folders[name] / "figures").mkdir(parents=True)
+        (folders[name] / "data").mkdir()
+    part = Forked(lambda: time_part(folders["handed"], False, report, machine, 0.3, hand_over=True))
+    assert part.forked
+    handed = part.result()
+    assert not list((folders["handed"] / "figures").iterdir())  # nothing drawn in the child
+    assert [stem for _, _, stem, _ in handed.figures] == [
+        "loads", "time_histories", "spectra", "mesh_forces", "load_sharing", "bearing_locus", "part_lives"]
+    jobs = FigureJobs(workers=2)
+    for job in handed.figures:
+        jobs.save(*job)
+    jobs.wait()
+    here = time_part(folders["here"], False, report, machine, 0.3)
+    assert here.figures == [] and handed.time_html == here.time_html and handed.loads_html == here.loads_html
+    a, b = _files(folders["handed"]), _files(folders["here"])
+    assert len(a) >= 14 and a.keys() == b.keys()  # 7 figures, 7 CSVs
+    assert [k for k in a if a[k] != b[k]] == []
