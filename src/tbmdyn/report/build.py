@@ -210,12 +210,16 @@ def write_report(machine, out_dir: str | Path, *, studies: bool = False,
         from tbmdyn.report.figure_jobs import FigureJobs
         from tbmdyn.report.html import Page, escape, render_page
 
-        page = Page(staging, jobs=FigureJobs(), png=png)
+        (staging / "figures").mkdir()
+        (staging / "data").mkdir()
         (staging / "machine.toml").write_text(commented_toml(machine), encoding="utf-8")
         with stage("modal analysis"):
             report = api.modal(machine)
+        # the time part forked first: its simulation runs beside the figure children's warm-up
+        # (FigureJobs); it draws nothing itself (hand_over: its figures come back with its value)
         timed = Forked(lambda: time_part(staging, png, report, machine, duration, keep_response=bool(export),
-                                         hand_over=True), parallel=page.jobs.parallel)
+                                         hand_over=True))
+        page = Page(staging, jobs=FigureJobs(), png=png, make_folders=False)
         from tbmdyn.report.sections.frequency import frequency_section
         from tbmdyn.report.sections.machine import machine_section
         from tbmdyn.report.sections.modal import modal_section
