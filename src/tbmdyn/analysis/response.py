@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tbmdyn.analysis.forcing import generalized_load, generalized_rows
+from tbmdyn.analysis.forcing import generalized_load, generalized_rows, load_indices
 from tbmdyn.analysis.link_data import LinkHistory, link_probe, select_link_loads
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch, integrate_seeds
 from tbmdyn.analysis.response_data import ResponseResult
@@ -407,7 +407,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
               chunk_steps: int, save_links: Sequence[str] | None = None,
               save_accelerations: bool = False) -> list[ResponseResult]:
     """Simulate machines whose loads are the same (checked by the callers): one load stream."""
-    from tbmdyn.excitation.loads import make_loads
+    from tbmdyn.excitation.loads import CutterLoads, make_loads
 
     for tbm in tbms:
         check_step(tbm, dt, force_dt=force_dt)
@@ -432,18 +432,32 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
     keep_loads = np.empty((n_out, 6))
     keep_force = [np.empty((n_out, n)) for _ in runs] if save_forces else None
     buffers: list[np.ndarray | None] = [None, None]  # the force rows of two chunks, reused
+    resultants: list[np.ndarray | None] = [None, None]  # and their resultants (the placed path)
+    placed = shared and keep_force is None and isinstance(loads, CutterLoads)  # rows made by the load kernel
+    dofs = load_indices(tbms[0]) if placed else None
+    buffer_rows = min(chunk_steps, n_steps + 1)
+
+    def keep_resultants(i_start: int, i_stop: int, res: np.ndarray) -> None:
+        keep_loads[-(-i_start // output_every):(i_stop - 1) // output_every + 1] = res[
+            (-i_start) % output_every::output_every]  # the rows of the kept steps
 
     def force(i_start: int, i_stop: int) -> np.ndarray:
         t = np.arange(i_start, i_stop) * dt
-        bl = loads.body_loads(t)
-        keep_loads[-(-i_start // output_every):(i_stop - 1) // output_every + 1] = bl.resultants[
-            (-i_start) % output_every::output_every]  # the rows of the kept steps
-        if shared and keep_force is None:  # the common case: one pass, the same numbers
-            # chunk j's rows go to buffer j % 2: the integrator is done with chunk j - 2 once it
-            # asks for chunk j - 1, the point at which chunk j is computed ahead (_Prefetched)
-            slot = (i_start // chunk_steps) % 2
+        # chunk j's rows go to buffer j % 2: the integrator is done with chunk j - 2 once it
+        # asks for chunk j - 1, the point at which chunk j is computed ahead (_Prefetched)
+        slot = (i_start // chunk_steps) % 2
+        if placed:  # the common case: the force rows straight from the load kernel, the same numbers
             if buffers[slot] is None:
-                buffers[slot] = np.empty((chunk_steps, n))
+                buffers[slot], resultants[slot] = np.empty((buffer_rows, n)), np.empty((buffer_rows, 6))
+            loads.force_rows(t, *dofs, runs[0].motor_u, runs[0].f_static, out=buffers[slot],
+                             resultants=resultants[slot])
+            keep_resultants(i_start, i_stop, resultants[slot][:i_stop - i_start])
+            return buffers[slot][:i_stop - i_start]
+        bl = loads.body_loads(t)
+        keep_resultants(i_start, i_stop, bl.resultants)
+        if shared and keep_force is None:  # one pass, the same numbers
+            if buffers[slot] is None:
+                buffers[slot] = np.empty((buffer_rows, n))
             return generalized_rows(tbms[0], bl, runs[0].motor_u, runs[0].f_static, out=buffers[slot])
         g = generalized_load(tbms[0], bl)
         rows = np.arange(i_start, i_stop)

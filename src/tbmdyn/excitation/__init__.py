@@ -4,6 +4,7 @@
 * :mod:`~tbmdyn.excitation.csm`     - Rostami's CSM disc cutter forces;
 * :mod:`~tbmdyn.excitation.geology` - face zones by elevation, log-normal OU force fluctuation;
 * :mod:`~tbmdyn.excitation.block_cache` - the fluctuation blocks a process drew, kept per seed;
+* :mod:`~tbmdyn.excitation.cutter_kernel` - the numba kernel of the cutter loads (and of the force rows);
 * :mod:`~tbmdyn.excitation.loads`   - generalized loads on the center block and splits,
   the paper's resultants, and the measured-series alternative.
 * :mod:`~tbmdyn.excitation.csvtable` - the CSV reader of layouts and load series (file + line errors).

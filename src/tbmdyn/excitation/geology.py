@@ -120,9 +120,9 @@ def grid_position(t, h, first_node, last):  # pragma: no cover - compiled
     (``j`` counted from the window's first node). Times before 0 hold node 0, times past the
     window its last node.
 
-    Shared with the load kernel of :mod:`tbmdyn.excitation.loads`. Numba's on-disk cache does
+    Shared with the load kernel of :mod:`tbmdyn.excitation.cutter_kernel`. Numba's on-disk cache does
     not see changes to a function from another file: after editing this one, delete the
-    ``__pycache__`` numba files (``*.nbi``, ``*.nbc``) of ``loads.py``.
+    ``__pycache__`` numba files (``*.nbi``, ``*.nbc``) of ``cutter_kernel.py``.
     """
     u = t / h
     if u < 0.0:

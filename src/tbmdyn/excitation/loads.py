@@ -43,12 +43,14 @@ moments of its own cutters would lose ``sum F_r*(r_k - a_L)`` of the split cutte
 Output layout: ``center`` (nt, 6) along ``x y z rx ry rz`` (N, N*m); ``splits`` (nt, n_splits, 3)
 along ``tau mu z`` (N); ``resultants`` (nt, 6) as ``F_L T_L M_X M_Y F_X F_Y``.
 
-Speed: the per-time, per-cutter loop is a numba kernel; the CSM forces of every (cutter, zone)
-pair are computed once, so a time step only looks up zones and sectors and multiplies by the
-fluctuation factor. Times are processed in blocks of :data:`TIME_BLOCK`; per block and cutter,
-the zone and sector are resolved once when the block's rotation provably crosses no zone
-boundary (elevation range of the swept arc) and no sector edge, else per step. About 1e8
-cutter-steps/s on one core: 6e5 steps x 52 cutters in ~0.3 s (``benchmarks/bench_loads.py``).
+Speed: the per-time, per-cutter loop is a numba kernel (:mod:`tbmdyn.excitation.cutter_kernel`);
+the CSM forces of every (cutter, zone) pair are computed once, so a time step only looks up zones
+and sectors and multiplies by the fluctuation factor. Times are processed in blocks; per block
+and cutter, the zone and sector are resolved once when the block's rotation provably crosses no
+zone boundary (elevation range of the swept arc) and no sector edge (then the block's times go
+through a SIMD loop), else per step: the same numbers either way. About 2.3e8 cutter-steps/s on
+one core: 6e5 steps x 52 cutters in ~0.13 s (``benchmarks/bench_loads.py``). For the integrator,
+:meth:`CutterLoads.force_rows` writes the generalized force rows in the same pass.
 """
 
 from __future__ import annotations
@@ -59,13 +61,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from tbmdyn.errors import InputError
 from tbmdyn.excitation.csm import csm_forces
 from tbmdyn.excitation.csvtable import read_csv_table
+from tbmdyn.excitation.cutter_kernel import cutter_kernel, sector_arc
 from tbmdyn.excitation.cutters import CutterLayout, layout_for, split_azimuths
-from tbmdyn.excitation.geology import FaceZones, Fluctuation, grid_position
+from tbmdyn.excitation.geology import FaceZones, Fluctuation
 from tbmdyn.machine.derived import derive
 from tbmdyn.machine.schema import Machine
 from tbmdyn.model.labels import CENTER_DOFS, LOAD_NAMES, SPLIT_DOFS, dof_label
@@ -125,196 +127,17 @@ class BodyLoads:
         return out[0] if self.instant else out
 
 
-TIME_BLOCK = 128
-"""Times processed together by the kernel (cutter-major within a block of times)."""
-MAX_BLOCK_ARC = 0.25
-"""rad; a cutter's zone and sector are resolved once per block when the block's rotation is
-shorter than this and provably crosses no zone boundary or sector edge (else per step)."""
+def _kernel_times(t: np.ndarray) -> np.ndarray:
+    """``t`` as the kernel takes it: a flat, C-contiguous, writable float array (one numba
+    specialization of the kernel for all callers)."""
+    t = np.ascontiguousarray(t, dtype=float).reshape(-1)
+    return t.copy() if not t.flags.writeable else t
 
 
-@njit(cache=True, inline="always")
-def _zone_at(y, z_bot, z_top):  # pragma: no cover - compiled
-    """First zone containing y; -1 if none."""
-    for q in range(z_bot.shape[0]):
-        if y >= z_bot[q] and y < z_top[q]:
-            return q
-    return -1
-
-
-@njit(cache=True, nogil=True)
-def _nearest_zone(y, z_bot, z_top):  # pragma: no cover - compiled
-    best = np.inf
-    zi = 0
-    for q in range(z_bot.shape[0]):
-        d = max(z_bot[q] - y, y - z_top[q])
-        if d < best:
-            best = d
-            zi = q
-    return zi
-
-
-@njit(cache=True, inline="always")
-def _sector_at(c, s, psi_c, psi_s):  # pragma: no cover - compiled
-    """Index of the split of nearest azimuth (first on ties)."""
-    best = -2.0
-    iq = 0
-    for q in range(psi_c.shape[0]):
-        d = c * psi_c[q] + s * psi_s[q]
-        if d > best:
-            best = d
-            iq = q
-    return iq
-
-
-@njit(cache=True, nogil=True)
-def _cutter_kernel(t, omega, radius, c0, s0, cos_tilt, sin_tilt, on_split, fn_tab, fr_tab,
-                   z_bot, z_top, bounds, psi_c, psi_s, sector_arc, a_l, nodes, first_node, h,
-                   fluctuate, center, splits, res):  # pragma: no cover - compiled
-    """Loads at times t; see the module docstring. ``nodes`` is (n_cutters, n_nodes)."""
-    nt = t.shape[0]
-    nc = radius.shape[0]
-    ns = psi_c.shape[0]
-    last = nodes.shape[1] - 1
-    nb = TIME_BLOCK
-    ct = np.empty(nb)
-    st = np.empty(nb)
-    jj = np.zeros(nb, dtype=np.int64)
-    ww = np.zeros(nb)
-    acc = np.empty((6, nb))          # F_L T_L M_X M_Y F_X F_Y
-    sacc = np.empty((ns, 3, nb))     # global x y z load on each split
-    for i0 in range(0, nt, nb):
-        m = min(nb, nt - i0)
-        i_lo = 0
-        i_hi = 0
-        for i in range(m):
-            ti = t[i0 + i]
-            if ti < t[i0 + i_lo]:
-                i_lo = i
-            if ti > t[i0 + i_hi]:
-                i_hi = i
-            ang = omega * ti
-            ct[i] = math.cos(ang)
-            st[i] = math.sin(ang)
-            if fluctuate:
-                jj[i], ww[i] = grid_position(ti, h, first_node, last)
-            for a in range(6):
-                acc[a, i] = 0.0
-            for q in range(ns):
-                for a in range(3):
-                    sacc[q, a, i] = 0.0
-        arc = omega * (t[i0 + i_hi] - t[i0 + i_lo])
-        for k in range(nc):
-            r = radius[k]
-            ck = c0[k]
-            sk = s0[k]
-            cb = cos_tilt[k]
-            sb = sin_tilt[k]
-            split_cutter = on_split[k] and ns > 0
-            # Resolve zone and sector once for the block when provably constant over it.
-            zone_fixed = False
-            sec_fixed = False
-            zi = 0
-            iq = 0
-            if arc < MAX_BLOCK_ARC:
-                c_lo = ck * ct[i_lo] - sk * st[i_lo]
-                s_lo = sk * ct[i_lo] + ck * st[i_lo]
-                c_hi = ck * ct[i_hi] - sk * st[i_hi]
-                s_hi = sk * ct[i_hi] + ck * st[i_hi]
-                y_min = min(r * s_lo, r * s_hi)
-                y_max = max(r * s_lo, r * s_hi)
-                if c_lo >= 0.0 and c_hi <= 0.0 and s_lo > 0.0:   # sweeps over the top
-                    y_max = r
-                if c_lo <= 0.0 and c_hi >= 0.0 and s_lo < 0.0:   # sweeps under the bottom
-                    y_min = -r
-                crossed = False
-                for q in range(bounds.shape[0]):
-                    if y_min < bounds[q] <= y_max:
-                        crossed = True
-                        break
-                if not crossed:
-                    zi = _zone_at(y_min, z_bot, z_top)
-                    zone_fixed = zi >= 0
-                if split_cutter:
-                    iq = _sector_at(c_lo, s_lo, psi_c, psi_s)
-                    sec_fixed = (iq == _sector_at(c_hi, s_hi, psi_c, psi_s)
-                                 and arc < sector_arc)
-            fn0 = fn_tab[k, zi]
-            fr0 = fr_tab[k, zi]
-            for i in range(m):
-                c = ck * ct[i] - sk * st[i]
-                s = sk * ct[i] + ck * st[i]
-                if zone_fixed:
-                    fn = fn0
-                    fr = fr0
-                else:
-                    z = _zone_at(r * s, z_bot, z_top)
-                    if z < 0:  # only at the very edge of a covered face
-                        z = _nearest_zone(r * s, z_bot, z_top)
-                    fn = fn_tab[k, z]
-                    fr = fr_tab[k, z]
-                if fluctuate:
-                    j = jj[i]
-                    g = (1.0 - ww[i]) * nodes[k, j] + ww[i] * nodes[k, j + 1]
-                    fn *= g
-                    fr *= g
-                fa = fn * cb
-                frad = fn * sb
-                fx = frad * c - fr * s  # resultant part = -(load x)
-                fy = frad * s + fr * c  # resultant part = -(load y)
-                # resultants (cutters on rock) = minus the load on the machine
-                acc[0, i] += fa
-                acc[1, i] += fr * r
-                acc[2, i] += fa * r * s
-                acc[3, i] -= fa * r * c
-                acc[4, i] += fx
-                acc[5, i] += fy
-                if split_cutter:
-                    q = iq if sec_fixed else _sector_at(c, s, psi_c, psi_s)
-                    sacc[q, 0, i] -= fx
-                    sacc[q, 1, i] -= fy
-                    sacc[q, 2, i] -= fa
-        for i in range(m):
-            ii = i0 + i
-            for a in range(6):
-                res[ii, a] = acc[a, i]
-            cx = -acc[4, i]
-            cy = -acc[5, i]
-            cz = -acc[0, i]
-            mx = -acc[2, i]
-            my = -acc[3, i]
-            mz = -acc[1, i]
-            for q in range(ns):
-                sx = sacc[q, 0, i]
-                sy = sacc[q, 1, i]
-                sz = sacc[q, 2, i]
-                tau = -psi_s[q] * sx + psi_c[q] * sy
-                splits[ii, q, 0] = tau
-                splits[ii, q, 1] = psi_c[q] * sx + psi_s[q] * sy
-                splits[ii, q, 2] = sz
-                cx -= sx
-                cy -= sy
-                cz -= sz
-                # minus the moment about the origin of the split force at a_q = a_L*e_r(psi_q)
-                mx -= a_l * psi_s[q] * sz
-                my += a_l * psi_c[q] * sz
-                mz -= a_l * tau
-            center[ii, 0] = cx
-            center[ii, 1] = cy
-            center[ii, 2] = cz
-            center[ii, 3] = mx
-            center[ii, 4] = my
-            center[ii, 5] = mz
-
-
-def _sector_arc(psi: np.ndarray) -> float:
-    """Largest rotation over which a cutter starting and ending in one split's sector cannot have
-    left it: 2*pi minus the widest sector (inf with a single distinct azimuth)."""
-    u = np.unique(np.round(np.mod(psi, 2.0 * np.pi), 12))
-    if u.size <= 1:
-        return math.inf
-    gaps = np.diff(np.concatenate([u, [u[0] + 2.0 * np.pi]]))
-    widths = 0.5 * (gaps + np.roll(gaps, 1))
-    return float(2.0 * np.pi - widths.max()) * (1.0 - 1e-9)
+_NO_PLACEMENT = (np.zeros(6, dtype=np.int64), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0),
+                 np.zeros((0, 6)))
+"""The kernel's placement arguments when it writes the body loads (unused, typed as when used)."""
+_NO_SPLITS = np.zeros((0, 0, 3))
 
 
 class CutterLoads:
@@ -362,7 +185,7 @@ class CutterLoads:
         self._on_split = np.ascontiguousarray(lay.radius >= ch.split_radius)
         self._psi_c = np.cos(self.split_azimuths)
         self._psi_s = np.sin(self.split_azimuths)
-        self._sector_arc = _sector_arc(self.split_azimuths)
+        self._sector_arc = sector_arc(self.split_azimuths)
         b = np.concatenate([self.zones.bottom, self.zones.top])
         self._bounds = np.unique(b[np.isfinite(b)])
 
@@ -380,28 +203,61 @@ class CutterLoads:
     def revolution_period(self) -> float:
         return 2.0 * math.pi / self.omega
 
-    def _run(self, t: np.ndarray, fluctuate: bool) -> BodyLoads:
-        t = np.ascontiguousarray(t, dtype=float).reshape(-1)
-        if not t.flags.writeable:  # one numba specialization of the kernel for all callers
-            t = t.copy()
+    def _kernel(self, t: np.ndarray, fluctuate: bool, res: np.ndarray, center: np.ndarray, splits: np.ndarray,
+                place: tuple[np.ndarray, ...] | None = None) -> None:
+        """Run :func:`~tbmdyn.excitation.cutter_kernel.cutter_kernel` at the times ``t`` (C-contiguous,
+        writable) into ``res``, and ``center``, ``splits`` or, with ``place`` = (center DOFs, split
+        DOFs, add, sub, rows), the force rows."""
         nt = t.size
-        center = np.empty((nt, 6))
-        splits = np.empty((nt, self.n_splits, 3))
-        res = np.empty((nt, 6))
         fluctuate = fluctuate and not self.fluctuation.constant and nt > 0
         if fluctuate:
             first, nodes = self.fluctuation.window(float(t.min()), float(t.max()))
             h = self.fluctuation.spacing
         else:
             first, nodes, h = 0, np.ones((2, len(self.layout))), 1.0
+        ci, si, add, sub, rows = place if place is not None else _NO_PLACEMENT
         if nt:
-            _cutter_kernel(t, self.omega, self.layout.radius, self._c0, self._s0,
-                           self._cos_tilt, self._sin_tilt, self._on_split, self.normal_table,
-                           self.rolling_table, self.zones.bottom, self.zones.top, self._bounds,
-                           self._psi_c, self._psi_s, self._sector_arc, self.split_radius,
-                           np.array(nodes.T, order="C"), first, h, fluctuate,  # writable: one variant
-                           center, splits, res)
+            cutter_kernel(t, self.omega, self.layout.radius, self._c0, self._s0,
+                          self._cos_tilt, self._sin_tilt, self._on_split, self.normal_table,
+                          self.rolling_table, self.zones.bottom, self.zones.top, self._bounds,
+                          self._psi_c, self._psi_s, self._sector_arc, self.split_radius,
+                          np.array(nodes.T, order="C"), first, h, fluctuate,  # writable: one variant
+                          center, splits, res, place is not None, ci, si, add, sub, rows)
+
+    def _run(self, t: np.ndarray, fluctuate: bool) -> BodyLoads:
+        t = _kernel_times(t)
+        nt = t.size
+        center = np.empty((nt, 6))
+        splits = np.empty((nt, self.n_splits, 3))
+        res = np.empty((nt, 6))
+        self._kernel(t, fluctuate, res, center, splits)
         return BodyLoads(t, center, splits, res)
+
+    def force_rows(self, t: np.ndarray, center_dofs: np.ndarray, split_dofs: np.ndarray, add: np.ndarray,
+                   sub: np.ndarray, out: np.ndarray, resultants: np.ndarray) -> None:
+        """The generalized force rows at the times ``t`` (s) with the random fluctuation, made
+        without the body loads: row ``i`` of ``out`` (nt, n) is the loads of :meth:`body_loads`
+        placed on their DOFs (``center_dofs`` (6,) the center block's ``x y z rx ry rz``,
+        ``split_dofs`` (n_splits, 3) each split's ``tau mu z``; 0 on the others), plus ``add``
+        less ``sub`` ((n,) constant terms, added in that order), and row ``i`` of ``resultants``
+        (nt, 6) the resultants. Bitwise :func:`tbmdyn.analysis.forcing.generalized_rows` of
+        ``body_loads(t)``. ``out`` and ``resultants``: C-contiguous float arrays of at least nt
+        rows (their first nt rows are written)."""
+        t = _kernel_times(t)
+        nt = t.size
+        ci = np.ascontiguousarray(center_dofs, dtype=np.int64).reshape(6)
+        si = np.ascontiguousarray(split_dofs, dtype=np.int64).reshape(self.n_splits, 3)
+        n = out.shape[1]
+        for a in (out, resultants):
+            if a.dtype != np.float64 or not a.flags.c_contiguous or a.ndim != 2 or a.shape[0] < nt:
+                raise ValueError("force_rows: out and resultants must be C-contiguous float arrays of >= nt rows")
+        if (ci.size and (ci.min() < 0 or ci.max() >= n)) or (si.size and (si.min() < 0 or si.max() >= n)):
+            raise ValueError(f"force_rows: a DOF index outside the {n} columns of out")
+        add = np.ascontiguousarray(add, dtype=np.float64).reshape(-1)
+        sub = np.ascontiguousarray(sub, dtype=np.float64).reshape(-1)
+        if add.size != n or sub.size != n or resultants.shape[1:] != (6,):
+            raise ValueError(f"force_rows: add and sub need {n} values (the columns of out), resultants 6 columns")
+        self._kernel(t, True, resultants[:nt], _NO_PLACEMENT[4], _NO_SPLITS, (ci, si, add, sub, out[:nt]))
 
     def body_loads(self, t: np.ndarray) -> BodyLoads:
         """Loads at the times ``t`` (s), with the random fluctuation."""
