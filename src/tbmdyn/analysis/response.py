@@ -27,7 +27,7 @@ from tbmdyn.analysis.forcing import generalized_load, generalized_rows, load_ind
 from tbmdyn.analysis.link_data import LinkHistory, link_probe, select_link_loads
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch, integrate_seeds
 from tbmdyn.analysis.response_data import ResponseResult
-from tbmdyn.analysis.setup_cache import CONTROLLED
+from tbmdyn.analysis.setup_cache import CONTROLLED, ROW_BUFFERS
 from tbmdyn.errors import InputError
 from tbmdyn.files import result_or_interrupt
 from tbmdyn.model.labels import motor_dofs
@@ -164,7 +164,8 @@ def load_signature(tbm: TBMModel, seed: int | None = None) -> dict[str, Any]:
 
 
 def _with_seed(tbm: TBMModel, seed: int | None) -> TBMModel:
-    if seed is None:
+    """``tbm`` with load seed ``seed`` (a copy of its machine; ``tbm`` itself if it has it already)."""
+    if seed is None or int(tbm.machine.loads.seed) == int(seed):
         return tbm
     machine = tbm.machine.model_copy(deep=True)
     machine.loads.seed = int(seed)
@@ -448,7 +449,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
         slot = (i_start // chunk_steps) % 2
         if placed:  # the common case: the force rows straight from the load kernel, the same numbers
             if buffers[slot] is None:
-                buffers[slot], resultants[slot] = np.empty((buffer_rows, n)), np.empty((buffer_rows, 6))
+                buffers[slot], resultants[slot] = ROW_BUFFERS.take((buffer_rows, n)), ROW_BUFFERS.take((buffer_rows, 6))
             loads.force_rows(t, *dofs, runs[0].motor_u, runs[0].f_static, out=buffers[slot],
                              resultants=resultants[slot])
             keep_resultants(i_start, i_stop, resultants[slot][:i_stop - i_start])
@@ -457,7 +458,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
         keep_resultants(i_start, i_stop, bl.resultants)
         if shared and keep_force is None:  # one pass, the same numbers
             if buffers[slot] is None:
-                buffers[slot] = np.empty((buffer_rows, n))
+                buffers[slot] = ROW_BUFFERS.take((buffer_rows, n))
             return generalized_rows(tbms[0], bl, runs[0].motor_u, runs[0].f_static, out=buffers[slot])
         g = generalized_load(tbms[0], bl)
         rows = np.arange(i_start, i_stop)
@@ -501,6 +502,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
                              "(unstable parameters or step)", key="solver") from None
         except ValueError as exc:
             raise InputError(str(exc), key="solver") from None
+    ROW_BUFFERS.give(buffers + resultants)  # done with (not after a failure: a chunk may be in flight)
     return [_result(r.tbm, r, rb, dt, output_every, keep_loads if b == 0 else keep_loads.copy(),
                     None if keep_force is None else keep_force[b], link_sets[b], probes[b])
             for b, (r, rb) in enumerate(zip(runs, res, strict=True))]

@@ -8,6 +8,11 @@ of the system, about 2 ms for the default machine) depend only on those matrices
 model and the loops' gains, so :data:`CONTROLLED` keeps them per matrices object (weakly: they
 go with it) and per those values. A compiled model's matrices are not changed after the build
 (every module treats them as read-only), which is what makes the object's identity a key.
+
+:data:`ROW_BUFFERS` keeps the force-row buffers of a finished run for the next run of the same
+shape (the cases of a sweep): their memory is then written again instead of freshly mapped, which
+costs a page fault per page (on this project's 2-core VM about as much as the load kernel's
+write of the rows). The numbers do not depend on which buffer the rows are written into.
 """
 
 from __future__ import annotations
@@ -16,10 +21,12 @@ import os
 import threading
 import weakref
 from collections import OrderedDict
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterable
 from typing import Any
 
-__all__ = ["CONTROLLED", "PER_OBJECT", "PerObjectCache"]
+import numpy as np
+
+__all__ = ["BUFFER_BYTES", "CONTROLLED", "PER_OBJECT", "ROW_BUFFERS", "BufferPool", "PerObjectCache"]
 
 PER_OBJECT = 4
 """Values kept per object (least recently used dropped first)."""
@@ -90,3 +97,71 @@ CONTROLLED = PerObjectCache()
 """The time-domain ``(C, K)`` with the speed loops, per model matrices, damping model and loop gains
 (:func:`tbmdyn.analysis.response.controlled_matrices`), as read-only arrays."""
 os.register_at_fork(after_in_child=CONTROLLED.renew_lock)
+
+
+BUFFER_BYTES = 96 * 1024**2
+"""Most bytes of buffers :data:`ROW_BUFFERS` keeps (two chunks of force rows of the default
+machine at the default 65536 steps a chunk, with their resultants)."""
+
+
+class BufferPool:
+    """Float arrays handed back after use, handed out again for the same shape.
+
+    :meth:`take` gives a kept array of the shape asked for (its contents are whatever was last
+    written: the caller overwrites what it reads) or a new one; :meth:`give` keeps arrays for
+    later, the most recently given first, up to ``max_bytes`` in all (the oldest dropped). An
+    array is given back only when nothing else refers to its memory any more. Thread-safe.
+    """
+
+    def __init__(self, max_bytes: int = BUFFER_BYTES):
+        self.max_bytes = int(max_bytes)
+        self._kept: list[np.ndarray] = []
+        self._lock = threading.Lock()
+        self.reused = 0
+        """Arrays handed out again so far."""
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays kept now."""
+        return sum(a.nbytes for a in self._kept)
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays kept now, the most recently given first."""
+        with self._lock:
+            return tuple(self._kept)
+
+    def take(self, shape: tuple[int, ...]) -> np.ndarray:
+        """A float64 C-contiguous array of ``shape``: a kept one, else a new ``np.empty``."""
+        shape = tuple(int(d) for d in shape)
+        with self._lock:
+            for i, a in enumerate(self._kept):
+                if a.shape == shape:
+                    self.reused += 1
+                    return self._kept.pop(i)
+        return np.empty(shape)
+
+    def give(self, arrays: Iterable[np.ndarray | None]) -> None:
+        """Keep ``arrays`` (None skipped; each must own its memory, as :meth:`take` gives it)."""
+        with self._lock:
+            for a in arrays:
+                if (a is not None and a.base is None and a.dtype == np.float64 and a.flags.c_contiguous
+                        and a.nbytes <= self.max_bytes):
+                    self._kept.insert(0, a)
+            while self._kept and sum(a.nbytes for a in self._kept) > self.max_bytes:
+                self._kept.pop()
+
+    def renew_lock(self) -> None:
+        """A new lock (in a forked child)."""
+        self._lock = threading.Lock()
+
+    def clear(self) -> None:
+        """Drop every kept array (and reset :attr:`reused`)."""
+        with self._lock:
+            self._kept.clear()
+            self.reused = 0
+
+
+ROW_BUFFERS = BufferPool()
+"""The process's buffers of force rows (:func:`tbmdyn.analysis.response.simulate_model`), kept
+between runs."""
+os.register_at_fork(after_in_child=ROW_BUFFERS.renew_lock)
