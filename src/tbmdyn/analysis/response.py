@@ -23,11 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from tbmdyn.analysis.forcing import generalized_load, generalized_rows
+from tbmdyn.analysis.forcing import generalized_load, generalized_rows, load_indices
 from tbmdyn.analysis.link_data import LinkHistory, link_probe, select_link_loads
 from tbmdyn.analysis.newmark import MeshVariation, NonFiniteResponse, integrate, integrate_batch, integrate_seeds
 from tbmdyn.analysis.response_data import ResponseResult
-from tbmdyn.analysis.setup_cache import CONTROLLED
+from tbmdyn.analysis.setup_cache import CONTROLLED, ROW_BUFFERS
 from tbmdyn.errors import InputError
 from tbmdyn.files import result_or_interrupt
 from tbmdyn.model.labels import motor_dofs
@@ -164,7 +164,8 @@ def load_signature(tbm: TBMModel, seed: int | None = None) -> dict[str, Any]:
 
 
 def _with_seed(tbm: TBMModel, seed: int | None) -> TBMModel:
-    if seed is None:
+    """``tbm`` with load seed ``seed`` (a copy of its machine; ``tbm`` itself if it has it already)."""
+    if seed is None or int(tbm.machine.loads.seed) == int(seed):
         return tbm
     machine = tbm.machine.model_copy(deep=True)
     machine.loads.seed = int(seed)
@@ -407,7 +408,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
               chunk_steps: int, save_links: Sequence[str] | None = None,
               save_accelerations: bool = False) -> list[ResponseResult]:
     """Simulate machines whose loads are the same (checked by the callers): one load stream."""
-    from tbmdyn.excitation.loads import make_loads
+    from tbmdyn.excitation.loads import CutterLoads, make_loads
 
     for tbm in tbms:
         check_step(tbm, dt, force_dt=force_dt)
@@ -432,18 +433,32 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
     keep_loads = np.empty((n_out, 6))
     keep_force = [np.empty((n_out, n)) for _ in runs] if save_forces else None
     buffers: list[np.ndarray | None] = [None, None]  # the force rows of two chunks, reused
+    resultants: list[np.ndarray | None] = [None, None]  # and their resultants (the placed path)
+    placed = shared and keep_force is None and isinstance(loads, CutterLoads)  # rows made by the load kernel
+    dofs = load_indices(tbms[0]) if placed else None
+    buffer_rows = min(chunk_steps, n_steps + 1)
+
+    def keep_resultants(i_start: int, i_stop: int, res: np.ndarray) -> None:
+        keep_loads[-(-i_start // output_every):(i_stop - 1) // output_every + 1] = res[
+            (-i_start) % output_every::output_every]  # the rows of the kept steps
 
     def force(i_start: int, i_stop: int) -> np.ndarray:
         t = np.arange(i_start, i_stop) * dt
-        bl = loads.body_loads(t)
-        keep_loads[-(-i_start // output_every):(i_stop - 1) // output_every + 1] = bl.resultants[
-            (-i_start) % output_every::output_every]  # the rows of the kept steps
-        if shared and keep_force is None:  # the common case: one pass, the same numbers
-            # chunk j's rows go to buffer j % 2: the integrator is done with chunk j - 2 once it
-            # asks for chunk j - 1, the point at which chunk j is computed ahead (_Prefetched)
-            slot = (i_start // chunk_steps) % 2
+        # chunk j's rows go to buffer j % 2: the integrator is done with chunk j - 2 once it
+        # asks for chunk j - 1, the point at which chunk j is computed ahead (_Prefetched)
+        slot = (i_start // chunk_steps) % 2
+        if placed:  # the common case: the force rows straight from the load kernel, the same numbers
             if buffers[slot] is None:
-                buffers[slot] = np.empty((chunk_steps, n))
+                buffers[slot], resultants[slot] = ROW_BUFFERS.take((buffer_rows, n)), ROW_BUFFERS.take((buffer_rows, 6))
+            loads.force_rows(t, *dofs, runs[0].motor_u, runs[0].f_static, out=buffers[slot],
+                             resultants=resultants[slot])
+            keep_resultants(i_start, i_stop, resultants[slot][:i_stop - i_start])
+            return buffers[slot][:i_stop - i_start]
+        bl = loads.body_loads(t)
+        keep_resultants(i_start, i_stop, bl.resultants)
+        if shared and keep_force is None:  # one pass, the same numbers
+            if buffers[slot] is None:
+                buffers[slot] = ROW_BUFFERS.take((buffer_rows, n))
             return generalized_rows(tbms[0], bl, runs[0].motor_u, runs[0].f_static, out=buffers[slot])
         g = generalized_load(tbms[0], bl)
         rows = np.arange(i_start, i_stop)
@@ -487,6 +502,7 @@ def _simulate(tbms: Sequence[TBMModel], *, duration: float, dt: float, seed: int
                              "(unstable parameters or step)", key="solver") from None
         except ValueError as exc:
             raise InputError(str(exc), key="solver") from None
+    ROW_BUFFERS.give(buffers + resultants)  # done with (not after a failure: a chunk may be in flight)
     return [_result(r.tbm, r, rb, dt, output_every, keep_loads if b == 0 else keep_loads.copy(),
                     None if keep_force is None else keep_force[b], link_sets[b], probes[b])
             for b, (r, rb) in enumerate(zip(runs, res, strict=True))]
