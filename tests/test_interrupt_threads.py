@@ -34,20 +34,22 @@ def tbm():
     return tbmdyn.build(tbmdyn.load_machine())
 
 
-def hold_off_the_main_thread(monkeypatch, cls, name):
-    """``cls.name`` blocks (up to HOLD s) when a background thread calls it; the event says when
-    it was let go, and ``entered`` when a background call started."""
+def hold_off_the_main_thread(monkeypatch, cls, *names):
+    """Each ``cls.name`` blocks (up to HOLD s) when a background thread calls it; the event says
+    when it was let go, and ``entered`` when a background call started."""
     released, entered = threading.Event(), threading.Event()
-    original = getattr(cls, name)
 
-    def held(self, *args, **kwargs):
-        if threading.current_thread() is not threading.main_thread():
-            entered.set()
-            released.wait(HOLD)
-            released.set()
-        return original(self, *args, **kwargs)
+    def holding(original):
+        def held(self, *args, **kwargs):
+            if threading.current_thread() is not threading.main_thread():
+                entered.set()
+                released.wait(HOLD)
+                released.set()
+            return original(self, *args, **kwargs)
+        return held
 
-    monkeypatch.setattr(cls, name, held)
+    for name in names:
+        monkeypatch.setattr(cls, name, holding(getattr(cls, name)))
     return released, entered
 
 
@@ -60,7 +62,9 @@ def interrupt_when(entered):
 
 
 def test_an_interrupt_does_not_wait_for_the_load_thread(tbm, monkeypatch):
-    released, entered = hold_off_the_main_thread(monkeypatch, CutterLoads, "body_loads")
+    # the load thread writes the force rows with the load kernel (force_rows); body_loads is the
+    # path of outputs that keep the body loads: either one held proves the point
+    released, entered = hold_off_the_main_thread(monkeypatch, CutterLoads, "force_rows", "body_loads")
     with pytest.raises(Interrupt):  # 7 s: the loads come in chunks of 65,536 steps, a second one is needed
         tbmdyn.simulate(tbm, duration=7.0, output_every=100, on_progress=interrupt_when(entered))
     assert not released.is_set(), "the interrupt waited for the load thread's chunk in flight"
