@@ -178,3 +178,18 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         return
     rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(LONGEST_FIRST)))
+
+
+# --- mutation testing: no drawn block carried over from the stats run -----------------------------
+# mutmut forks each mutant's test process from one that has run the whole selection once (its
+# stats run), so the process's cache of drawn fluctuation blocks (excitation/block_cache.py) is
+# already full: a mutant of the drawing code (geology.Fluctuation._generate) then never runs and
+# survives. Only under mutation testing (``make mutation`` sets MUTANT_UNDER_TEST) does each test
+# start with that cache empty; a normal run defines no such fixture.
+if os.environ.get("MUTANT_UNDER_TEST"):
+
+    @pytest.fixture(autouse=True)
+    def _no_blocks_from_an_earlier_test():
+        from tbmdyn.excitation.block_cache import FLUCTUATION_BLOCKS
+
+        FLUCTUATION_BLOCKS.clear()

@@ -45,6 +45,7 @@ def _machine(overrides: Sequence[str] = ()) -> TBMModel:
 def _linear() -> None:
     """The linear Newmark kernel with the cutting loads (excitation kernels), the filtered output
     (FIR) and the link loads, as ``tbmdyn simulate`` runs them."""
+    from tbmdyn.analysis.forcing import generalized_rows
     from tbmdyn.analysis.response import simulate_model
     from tbmdyn.excitation.loads import make_loads
 
@@ -52,7 +53,13 @@ def _linear() -> None:
     solver = tbm.machine.solver
     simulate_model(tbm, duration=0.01, dt=solver.dt, seed=1, output_every=solver.output_every,
                    save_links=["*"], save_accelerations=True)
-    make_loads(tbm.machine).fluctuation.factors(np.linspace(0.0, 0.01, 5))  # the factors at given times
+    loads = make_loads(tbm.machine)
+    t = np.linspace(0.0, 0.01, 5)
+    loads.fluctuation.factors(t)  # the factors at given times
+    # the force rows from body loads (measured load series, runs that keep the forces); the cutting
+    # loads' own force rows come from the load kernel, so the simulation above does not reach it
+    zeros = np.zeros(len(tbm.dofs))
+    generalized_rows(tbm, loads.body_loads(t), zeros, zeros)
 
 
 def _exponential() -> None:
