@@ -69,8 +69,8 @@ def test_readme_has_python_examples():
 @pytest.mark.parametrize("index", range(len(readme_blocks())))
 def test_readme_python_block_runs_as_written(index, tmp_path, monkeypatch):
     """Each block in a fresh namespace, in an empty working directory (the files it writes)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    # no matplotlib.use(...): the blocks draw with tbmdyn's figures (no pyplot), and a backend set
+    # here stays set for the rest of this worker's tests (it changed the layout of a figure
+    # unpickled afterwards: test_report_forked failed after this test in loop run 2)
     monkeypatch.chdir(tmp_path)
     exec(compile(readme_blocks()[index], f"README.md block {index + 1}", "exec"), {"__name__": "readme"})
