@@ -64,7 +64,7 @@ class Clock:
 
 def kernel_rate(n_steps: int) -> tuple[float, float]:
     """Steps per wall second and per CPU second of the Newmark kernel alone on the default
-    machine's system (best of 3 each, one BLAS thread): the bound of a time case's model-steps."""
+    machine's system (best of 5 each, one BLAS thread): the bound of a time case's model-steps."""
     import numpy as np
 
     from benchmarks.common import default_time_domain
@@ -78,11 +78,35 @@ def kernel_rate(n_steps: int) -> tuple[float, float]:
     wall = cpu = math.inf
     with one_blas_thread():
         integrate(M, C, K, f[:11], DT, 10, mesh=mesh, output_every=10)  # compiled or loaded first
-        for _ in range(3):
+        for _ in range(5):
             w0, c0 = time.perf_counter(), time.process_time()
             integrate(M, C, K, f, DT, n_steps, mesh=mesh, output_every=10)
             wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
     return n_steps / wall, n_steps / cpu
+
+
+def kernel_rate_together(n_steps: int, copies: int = 2) -> list[tuple[float, float]]:
+    """:func:`kernel_rate` in ``copies`` forked processes started together (one per core): each
+    copy's steps per wall and per CPU second while the others run. What a sweep's workers can
+    reach at most: on this VM two busy cores share the host core's caches, memory and clock, so a
+    kernel's steps per CPU second with both cores busy is below its rate alone."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    start = ctx.Barrier(copies)
+    queue = ctx.SimpleQueue()
+
+    def one() -> None:
+        start.wait()
+        queue.put(kernel_rate(n_steps))
+
+    procs = [ctx.Process(target=one) for _ in range(copies)]
+    for p in procs:
+        p.start()
+    rates = [queue.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return rates
 
 
 def cluster_start(workers: int, warm: dict) -> None:

@@ -25,7 +25,7 @@ from tbmdyn.studies import Execution, RunSettings
 from tbmdyn.studies import cases as sc
 from tbmdyn.studies import store as st
 from tbmdyn.studies.case_models import case_models
-from tbmdyn.studies.evaluate import CHUNK_MODAL, SEED_BATCH, chunk_size
+from tbmdyn.studies.evaluate import CHUNK_MODAL, SEED_BATCH, chunk_size, task_chunks
 from tbmdyn.studies.metrics import cf_name, full_rate_only, parse_metrics
 
 DURATION = 0.3
@@ -128,11 +128,25 @@ def test_the_pool_stores_each_chunk_in_one_write(base, tmp_path, monkeypatch):
     monkeypatch.setattr(st.StoreTable, "record_many", counting)
     cases = sw.build_cases(base, ["drive.motor_shaft_stiffness=2e6:9e6:10", "drive.motor_inertia=800,1600"])
     res = sw.run_sweep(base, cases, ["freq:1", "freq:9"], tmp_path / "p.nc", execution=Execution(jobs=2))
-    size = chunk_size(len(cases), modal=True, workers=2)
-    assert res.computed == 20 and sorted(writes, reverse=True) == [size] * (20 // size) + [20 % size] * (20 % size > 0)
+    size = chunk_size(len(cases), modal=True, workers=2)  # ceil(20 / 8) = 3: 7 chunks, six of 3 and one of 2
+    assert res.computed == 20 and sorted(writes, reverse=True) == [3] * 6 + [2] and size == 3
     ref = sw.run_sweep(base, cases, ["freq:1", "freq:9"], tmp_path / "r.nc", execution=Execution(jobs=1))
     for m in ("freq:1", "freq:9"):
         np.testing.assert_array_equal(res.dataset[cf_name(m)].values, ref.dataset[cf_name(m)].values)
+
+
+def test_chunks_differ_by_at_most_one_case():
+    """29 time cases for 2 workers: chunks of at most ceil(29 / 4) = 8, four of them, and 8, 7, 7, 7
+    rather than 8, 8, 8, 5 (a worker would wait 3 cases' time for the other at the end)."""
+    time_cases = [{"index": i, "metrics": ["rms:center.z"]} for i in range(29)]
+    chunks = task_chunks(time_cases, workers=2)
+    assert [len(c) for c in chunks] == [8, 7, 7, 7]
+    assert [p["index"] for c in chunks for p in c] == list(range(29))  # consecutive, each case once
+    modal = [{"index": i, "metrics": ["freq:1"]} for i in range(1000)]
+    sizes = [len(c) for c in task_chunks(modal, workers=2)]  # ceil(1000 / 8) = 125 -> 8 chunks of 125
+    assert sizes == [125] * 8
+    sizes = [len(c) for c in task_chunks(modal[:902], workers=2)]  # 902 cases: ceil(902 / 8) = 113
+    assert len(sizes) == 8 and sum(sizes) == 902 and max(sizes) - min(sizes) <= 1 and max(sizes) <= 113
 
 
 def test_chunk_sizes():

@@ -395,13 +395,18 @@ def task_chunks(payloads: Sequence[dict[str, Any]], tasks: int = CHUNK_TASKS, *,
     Inside a chunk :func:`iter_batches` integrates the replicates of a case, and cases sharing
     their loads, together. The scheduler's round trip and the base machine's pickling (one copy
     per chunk: the payloads of a chunk share one base object) are paid once per chunk, not per
-    case; a worker that dies loses at most the chunks it held.
+    case; a worker that dies loses at most the chunks it held. The chunks' sizes differ by at most
+    one (``ceil(n / size)`` chunks of at most ``size``): with a few chunks per worker a short last
+    chunk would leave a worker idle while another still runs a full one.
     """
     if not payloads:
         return []
     modal = payloads[0].get("evaluator") is None and not _is_shared(payloads[0])
     size = chunk_size(len(payloads), modal=modal, workers=workers, tasks=tasks)
-    return [list(payloads[i:i + size]) for i in range(0, len(payloads), size)]
+    count = math.ceil(len(payloads) / size)
+    small, larger = divmod(len(payloads), count)
+    bounds = [i * small + min(i, larger) for i in range(count + 1)]
+    return [list(payloads[lo:hi]) for lo, hi in zip(bounds[:-1], bounds[1:])]
 
 
 def run_chunk_task(payloads: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
