@@ -78,7 +78,8 @@ def run() -> list[dict]:
     }
     with tempfile.TemporaryDirectory() as tmp:  # first imports (the store's xarray) and first-call costs apart
         for label, (cases, metrics) in sweeps.items():
-            run_sweep(machine, cases[:2], metrics, Path(tmp) / f"{label.replace(' ', '_')}.nc", execution=Execution(jobs=1),
+            store = Path(tmp) / f"{label.replace(' ', '_')}.nc"
+            run_sweep(machine, cases[:2], metrics, store, execution=Execution(jobs=1),
                       run=RunSettings(duration=0.05, dt=DT, transient=0.01), seed_mode="common")
     alone = kernel_rate(steps)[1]
     together = [cpu for _, cpu in kernel_rate_together(steps, copies=2)]

@@ -21,6 +21,7 @@ such metrics do not read: the values are bitwise those of the machine's own deci
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import os
@@ -406,7 +407,7 @@ def task_chunks(payloads: Sequence[dict[str, Any]], tasks: int = CHUNK_TASKS, *,
     count = math.ceil(len(payloads) / size)
     small, larger = divmod(len(payloads), count)
     bounds = [i * small + min(i, larger) for i in range(count + 1)]
-    return [list(payloads[lo:hi]) for lo, hi in zip(bounds[:-1], bounds[1:])]
+    return [list(payloads[lo:hi]) for lo, hi in itertools.pairwise(bounds)]
 
 
 def run_chunk_task(payloads: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
