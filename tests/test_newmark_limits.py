@@ -7,6 +7,8 @@ do the same arithmetic up to rounding, so they agree to 1e-12 relative over a fe
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -81,3 +83,109 @@ def test_zero_steps_give_the_initial_state_and_chunks_do_not_change_the_result()
     np.testing.assert_array_equal(run(0.25, 0.5, 0.01, 50, chunk_steps=7).displacement, whole)
     fir = run(0.25, 0.5, 0.01, 64, output_every=4, output_filter="fir")
     assert fir.displacement.shape == (17, 1)
+
+
+
+def newmark_overflow_step(dt: float, n: int) -> int:
+    """First step at which the Newmark recursion of ``m x'' - |k| x = 0`` (average acceleration,
+    written here in plain floats) gives a non-finite displacement, velocity or acceleration."""
+    w2 = -K_ / M_  # a negative stiffness: the scheme's amplification per step is > 1
+    x, v, a = 0.01, 0.3, -w2 * 0.01
+    for i in range(1, n + 1):
+        x1 = (x + dt * v + dt * dt * 0.25 * a) / (1.0 + 0.25 * dt * dt * w2)
+        a1 = -w2 * x1
+        v = v + dt * 0.5 * (a + a1)
+        x, a = x1, a1
+        if not all(np.isfinite((x, v, a))):
+            return i
+    raise AssertionError("no overflow")
+
+
+def exact_overflow_step(dt: float) -> int:
+    """First step at which the exact motion ``x = A e^(s t) + B e^(-s t)``, ``s = sqrt(|k| / m)``,
+    has a velocity beyond the largest float (the exact scheme's state is x and v; v = s x grows
+    past it before x does): ``s A e^(s t) > max`` with ``A = (x0 + v0 / s) / 2``."""
+    s = math.sqrt(K_ / M_)
+    amp = 0.5 * (0.01 + 0.3 / s)
+    t = (math.log(np.finfo(float).max) - math.log(s * amp)) / s
+    return math.floor(t / dt) + 1
+
+
+@pytest.mark.parametrize("scheme", ["newmark", "exponential"])
+def test_a_blow_up_is_reported_at_its_step_wherever_the_chunks_end(scheme):
+    """An unstable oscillator (negative stiffness: e^(20 t), and at dt = 0.05 s the
+    average-acceleration step multiplies the solution by 3) overflows after some 650-700 steps.
+    The failing step is a property of the run, not of how it is chunked: with a chunk boundary just
+    before it, at it (the failure is then row 0 of a chunk after the first, a real step) and just
+    after it, the error names the same step, time and DOF as the run in one chunk."""
+    from tbmdyn.analysis.newmark import NonFiniteResponse
+
+    dt, n = 0.05, 1000
+
+    def failure(chunk_steps: int) -> NonFiniteResponse:
+        with pytest.raises(NonFiniteResponse) as info:
+            integrate(np.array([[M_]]), np.zeros((1, 1)), np.array([[-K_]]), np.zeros((n + 1, 1)), dt, n,
+                      x0=np.array([0.01]), v0=np.array([0.3]), chunk_steps=chunk_steps, scheme=scheme)
+        return info.value
+
+    whole = failure(n + 1)
+    # within 2 steps of the step computed here: which intermediate of the kernel's arithmetic
+    # overflows first (c0 x in the effective-stiffness form is 4 times a) is not the reference's
+    expected = newmark_overflow_step(dt, n) if scheme == "newmark" else exact_overflow_step(dt)
+    assert abs(whole.step - expected) <= 2 and whole.dof_index == 0, (whole.step, expected)
+    for chunk in (whole.step - 1, whole.step, whole.step + 1):
+        got = failure(chunk)
+        assert (got.step, got.time, got.dof_index) == (whole.step, whole.time, whole.dof_index), chunk
+        assert got.time == pytest.approx(whole.step * dt, rel=1e-12)
+
+
+def test_in_a_batch_the_earliest_blow_up_is_named_when_it_falls_on_a_chunk_boundary():
+    """Two unstable oscillators through one kernel: system 1 (stiffness -|k|) overflows at step S,
+    system 0 (-|k| / 2, slower growth) later. With a chunk starting at S, system 1's failure is row 0
+    of that chunk and system 0's a later row: the error names system 1 at step S, as the run in one
+    chunk does (and as system 1 integrated alone does)."""
+    from tbmdyn.analysis.newmark import BatchSystem, NonFiniteResponse, integrate_batch
+
+    dt, n = 0.05, 1000
+    x0, v0 = np.array([0.01]), np.array([0.3])
+    systems = [BatchSystem(np.array([[M_]]), np.zeros((1, 1)), np.array([[-K_ / 2]]), None, x0, v0),
+               BatchSystem(np.array([[M_]]), np.zeros((1, 1)), np.array([[-K_]]), None, x0, v0)]
+
+    def failure(chunk_steps: int, which=None) -> NonFiniteResponse:
+        with pytest.raises(NonFiniteResponse) as info:
+            if which is None:
+                integrate_batch(systems, np.zeros((n + 1, 1)), dt, n, chunk_steps=chunk_steps)
+            else:
+                integrate(*systems[which][:3], np.zeros((n + 1, 1)), dt, n, x0=x0, v0=v0, chunk_steps=chunk_steps)
+        return info.value
+
+    alone = failure(n + 1, which=1)
+    assert failure(n + 1, which=0).step > alone.step + 50  # system 0 would fail much later
+    for chunk in (n + 1, alone.step):
+        got = failure(chunk)
+        assert (got.system, got.step, got.time) == (1, alone.step, alone.time), chunk
+
+
+def test_the_partial_result_of_a_filtered_run_does_not_depend_on_the_chunks():
+    """With the FIR output the steps are filtered in blocks; a blow-up at row 0 of a chunk must stop
+    the block there: the partial result (the output rows before the failure) is that of the run in
+    one chunk, row for row. (Stiffness -|k| / 100: growth e^(2 t), an overflow after some 7,000
+    steps, beyond the first 4,096-step filter block, so that the partial result has filtered rows.)"""
+    from tbmdyn.analysis.newmark import NonFiniteResponse
+
+    dt, n = 0.05, 10_000
+
+    def partial(chunk_steps: int):
+        with pytest.raises(NonFiniteResponse) as info:
+            integrate(np.array([[M_]]), np.zeros((1, 1)), np.array([[-K_ / 100]]), np.zeros((n + 1, 1)), dt, n,
+                      x0=np.array([0.01]), v0=np.array([0.3]), chunk_steps=chunk_steps, output_every=4,
+                      output_filter="fir")
+        return info.value
+
+    whole = partial(n + 1)
+    assert whole.partial is not None and len(whole.partial.time) > 0
+    for chunk in (whole.step, whole.step - 1):
+        got = partial(chunk)
+        assert got.step == whole.step
+        np.testing.assert_array_equal(got.partial.time, whole.partial.time)
+        np.testing.assert_array_equal(got.partial.displacement, whole.partial.displacement)

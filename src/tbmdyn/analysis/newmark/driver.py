@@ -167,6 +167,19 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
         bad = np.empty(2 * n)
         ev = [np.empty(event_capacity(m.mesh, dt)) for m in models]
 
+    def emit_block(full: list[np.ndarray], k_lo: int, k_hi: int) -> None:
+        """Hand chunk rows ``k_lo .. k_hi - 1`` of the full-rate block to the filter, or thin them
+        into the kept rows (no filter); nothing to do when the kernel writes the kept rows itself."""
+        if k_hi <= k_lo:
+            return
+        pipeline.submit(k_hi - k_lo)
+        if write_full and fir is None:
+            for b in range(B):
+                for out, buf in zip((out_x, out_v, out_a), full, strict=True):
+                    if out.shape[1] and buf.shape[1]:
+                        thin_rows(out[b], i_start + k_lo, buf[b, : k_hi - k_lo], output_every)
+            thinned[0] = (i_start + k_hi - 1) // output_every + 1
+
     try:
         while True:
             k_first = 1 if i_start == 0 else 0
@@ -193,14 +206,11 @@ def _integrate(models: Sequence[SystemModel], force: np.ndarray | ForceCallable,
                                    out_a, store_acceleration, wk, failed, steps_outer, kstep, nsw, kstate, ug, gug,
                                    p.minv_g, p.preload, kprev, eprev, k_hi, write_full, k_lo, *full, stats)
                 if np.any(failed >= 0):
+                    # the block's steps before the first failure are real: filtered or thinned as any
+                    # (the partial result then ends at the failure wherever the chunks end)
+                    emit_block(full, k_lo, int(np.min(failed[failed >= 0])))
                     break
-                pipeline.submit(k_hi - k_lo)
-                if write_full and fir is None:  # thin the full block into the kept rows
-                    for b in range(B):
-                        for out, buf in zip((out_x, out_v, out_a), full, strict=True):
-                            if out.shape[1] and buf.shape[1]:
-                                thin_rows(out[b], i_start + k_lo, buf[b, : k_hi - k_lo], output_every)
-                    thinned[0] = (i_start + k_hi - 1) // output_every + 1
+                emit_block(full, k_lo, k_hi)
                 for b, rec in enumerate(recorders):
                     if rec is not None:
                         te_b = terms[b][3]
