@@ -166,20 +166,28 @@ def test_in_a_batch_the_earliest_blow_up_is_named_when_it_falls_on_a_chunk_bound
         assert (got.system, got.step, got.time) == (1, alone.step, alone.time), chunk
 
 
-def test_the_partial_result_of_a_filtered_run_does_not_depend_on_the_chunks():
-    """With the FIR output the steps are filtered in blocks; a blow-up at row 0 of a chunk must stop
-    the block there: the partial result (the output rows before the failure) is that of the run in
-    one chunk, row for row. (Stiffness -|k| / 100: growth e^(2 t), an overflow after some 7,000
-    steps, beyond the first 4,096-step filter block, so that the partial result has filtered rows.)"""
+@pytest.mark.parametrize("solver", ["dense", "sparse"])
+@pytest.mark.parametrize("output_filter", ["fir", "none"])
+def test_the_partial_result_of_a_filtered_run_does_not_depend_on_the_chunks(solver, output_filter):
+    """With the FIR output (or link forces kept at a thinned rate) the steps are written in full-rate
+    blocks, then filtered (or thinned); a blow-up inside a block must still hand on the block's
+    steps before it: the partial result (the output rows before the failure) is that of the run in
+    one chunk, row for row, for the dense and the sparse solvers. (Stiffness -|k| / 100: growth
+    e^(2 t), an overflow after some 7,000 steps, beyond the first 4,096-step block, so that the
+    partial result has rows from blocks.)"""
     from tbmdyn.analysis.newmark import NonFiniteResponse
+    from tbmdyn.analysis.newmark.links import LinkProbe
 
     dt, n = 0.05, 10_000
+    # without a filter the full-rate blocks are written (and thinned) only when link forces are kept
+    probe = LinkProbe(np.ones((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros((1, 0)))
+    links = probe if output_filter == "none" else None
 
     def partial(chunk_steps: int):
         with pytest.raises(NonFiniteResponse) as info:
             integrate(np.array([[M_]]), np.zeros((1, 1)), np.array([[-K_ / 100]]), np.zeros((n + 1, 1)), dt, n,
                       x0=np.array([0.01]), v0=np.array([0.3]), chunk_steps=chunk_steps, output_every=4,
-                      output_filter="fir")
+                      output_filter=output_filter, solver=solver, links=links)
         return info.value
 
     whole = partial(n + 1)

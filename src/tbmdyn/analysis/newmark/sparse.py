@@ -333,6 +333,23 @@ def _csr(A) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A.indptr.astype(np.int64), A.indices.astype(np.int64), np.ascontiguousarray(A.data, dtype=np.float64)
 
 
+
+def _emit_block(decimators: list, full: list[np.ndarray], out_x: np.ndarray, out_v: np.ndarray, out_a: np.ndarray,
+                thin: bool, i_start: int, k_lo: int, k_hi: int, output_every: int, thinned: int) -> int:
+    """Chunk rows ``k_lo .. k_hi - 1`` of the full-rate block to the filters, or thinned into the
+    kept rows (``thin``: full blocks without a filter); the kept rows written so far."""
+    rows = k_hi - k_lo
+    if rows <= 0:
+        return thinned
+    for dec, buf in zip(decimators, full, strict=False):
+        dec.push(buf[:rows])
+    if thin:
+        for out, buf in zip((out_x, out_v, out_a), full, strict=True):
+            if out.shape[0] and buf.shape[0]:
+                thin_rows(out, i_start + k_lo, buf[:rows], output_every)
+        thinned = (i_start + k_hi - 1) // output_every + 1
+    return thinned
+
 def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np.ndarray | ForceCallable,
                      dt: float, n_steps: int, *, mesh: MeshVariation | None = None, beta: float = 0.25,
                      gamma: float = 0.5, x0: np.ndarray | None = None, v0: np.ndarray | None = None,
@@ -444,6 +461,8 @@ def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np
                                *cache.packed(), output_every, out_x, out_v, out_a, store_acceleration, stats,
                                write_full, k_lo, *full)
             if bad >= 0:
+                thinned = _emit_block(decimators, full, out_x, out_v, out_a, write_full and fir is None, i_start,
+                                      k_lo, bad, output_every, thinned)  # the block's steps before the failure
                 step = i_start + bad
                 w, u = co[0] * X + co[2] * V + co[3] * A, co[1] * X + co[4] * V + co[5] * A
                 with np.errstate(all="ignore"):
@@ -452,14 +471,9 @@ def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np
                 rows = decimators[0].next_row if decimators else thinned if write_full else None
                 raise _failure(model, step, [[w, u], [fh], [xn]], t0, dt, out_x, out_v, out_a, X, V, A, output_every,
                                store_acceleration, rows)
+            thinned = _emit_block(decimators, full, out_x, out_v, out_a, write_full and fir is None, i_start,
+                                  k_lo, k_hi, output_every, thinned)
             rows = k_hi - k_lo
-            for dec, buf in zip(decimators, full, strict=False):
-                dec.push(buf[:rows])
-            if write_full and fir is None:  # thin the full block into the kept rows
-                for out, buf in zip((out_x, out_v, out_a), full, strict=True):
-                    if out.shape[0] and buf.shape[0]:
-                        thin_rows(out, i_start + k_lo, buf[:rows], output_every)
-                thinned = (i_start + k_hi - 1) // output_every + 1
             if recorder is not None:
                 src = (full[0][:rows], full[1][:rows]) if write_full else (
                     out_x[i_start + k_lo : i_start + k_hi], out_v[i_start + k_lo : i_start + k_hi])
