@@ -375,6 +375,45 @@ def test_fluctuation_is_reproducible_and_seeded():
     assert np.array_equal(Fluctuation(5, 0.0, 0.05, seed=3).factors(t), np.ones((5000, 5)))
 
 
+def test_fluctuation_is_stationary_from_its_first_node_and_across_blocks():
+    """The log-space OU stream x starts in its stationary law and carries its state over every block
+    boundary. Over N = 4000 cutters (independent streams): the variance of x at the first node, and at
+    nodes in later blocks, is sigma^2 = ln(1 + cov^2) (standard error sqrt(2 / N) = 2.2 %: 12 %
+    allowed, > 5 errors); the correlation of consecutive nodes across each block boundary is the
+    one-node OU factor a = exp(-h / tau) = exp(-1/20) (its standard error (1 - a^2) / sqrt(N) ~ 0.0015:
+    0.01 allowed). Blocks of 64 nodes, so that four boundaries fall in the first 300 nodes."""
+    cov, tau, n = 0.3, 0.1, 4000
+    fl = Fluctuation(n, cov, tau, seed=11, block_nodes=64, cache=None)
+    first, nodes = fl.window(0.0, 299 * fl.spacing)
+    assert first == 0 and nodes.shape[0] >= 300
+    sigma2 = math.log1p(cov**2)
+    x = np.log(nodes) + 0.5 * sigma2
+    for node in (0, 1, 63, 64, 128, 192, 256, 299):
+        assert x[node].var() == pytest.approx(sigma2, rel=0.12), node
+    a = math.exp(-fl.spacing / tau)
+    assert a == pytest.approx(math.exp(-1 / 20))
+    for boundary in (64, 128, 192, 256):
+        rho = np.corrcoef(x[boundary - 1], x[boundary])[0, 1]
+        assert rho == pytest.approx(a, abs=0.01), boundary
+        rho_inside = np.corrcoef(x[boundary - 2], x[boundary - 1])[0, 1]  # as inside a block
+        assert rho_inside == pytest.approx(a, abs=0.01), boundary
+
+
+def test_fluctuation_read_forward_through_many_blocks_matches_a_fresh_stream():
+    """Windows read forward (old blocks dropped as the stream moves on, the retained blocks'
+    numbering kept) give, block after block, the nodes a fresh stream gives for the same range:
+    first node and values, bitwise, over ten blocks of 64 nodes."""
+    fl = Fluctuation(3, 0.4, 0.05, seed=5, block_nodes=64, cache=None)
+    h = fl.spacing
+    for lo in range(0, 640, 50):  # windows of 51 nodes, each starting later than the last
+        first, nodes = fl.window(lo * h, (lo + 50) * h)
+        ref_first, ref = Fluctuation(3, 0.4, 0.05, seed=5, block_nodes=64, cache=None).window(lo * h, (lo + 50) * h)
+        assert first == ref_first == (lo // 64) * 64, lo
+        np.testing.assert_array_equal(nodes, ref)
+        whole = Fluctuation(3, 0.4, 0.05, seed=5, block_nodes=64, cache=None).window(0.0, (lo + 50) * h)[1]
+        np.testing.assert_array_equal(nodes, whole[first:first + len(nodes)])
+
+
 def test_loads_do_not_depend_on_chunking():
     loads_a, loads_b = CutterLoads(Machine()), CutterLoads(Machine())
     t = np.arange(0, 250_000) * 1e-4  # 25 s: spans several fluctuation blocks
