@@ -81,8 +81,10 @@ def run() -> list[dict]:
             store = Path(tmp) / f"{label.replace(' ', '_')}.nc"
             run_sweep(machine, cases[:2], metrics, store, execution=Execution(jobs=1),
                       run=RunSettings(duration=0.05, dt=DT, transient=0.01), seed_mode="common")
-    alone = kernel_rate(steps)[1]
-    together = [cpu for _, cpu in kernel_rate_together(steps, copies=2)]
+    alone, together = 0.0, [0.0, 0.0]
+    for _ in range(3):  # alternated, the best of each: the bound's own noise is ~10 %
+        alone = max(alone, kernel_rate(steps)[1])
+        together = [max(a, cpu) for a, (_, cpu) in zip(together, kernel_rate_together(steps, copies=2), strict=True)]
     rows = [{"metric": "kernel, two copies at once (one per core) / one alone", "value": sum(together) / 2 / alone,
              "unit": "x steps per CPU s", "note": f"{alone:.3g} alone; {', '.join(f'{c:.3g}' for c in together)} "
                                                   "together: the bound of a worker's rate with both cores busy"}]
