@@ -147,6 +147,11 @@ def test_chunks_differ_by_at_most_one_case():
     assert sizes == [125] * 8
     sizes = [len(c) for c in task_chunks(modal[:902], workers=2)]  # 902 cases: ceil(902 / 8) = 113
     assert len(sizes) == 8 and sum(sizes) == 902 and max(sizes) - min(sizes) <= 1 and max(sizes) <= 113
+    # a cluster of unknown size: at least CHUNK_MODAL[0] modal cases a task, also after the even split
+    for n in (5, 16, 17, 31, 33, 100, 4097, 40_000):
+        sizes = [len(c) for c in task_chunks([{"index": i, "metrics": ["freq:1"]} for i in range(n)])]
+        assert sum(sizes) == n and max(sizes) - min(sizes) <= 1, n
+        assert min(sizes) >= min(n, CHUNK_MODAL[0]) and max(sizes) <= max(CHUNK_MODAL[1], 2 * CHUNK_MODAL[0]), n
 
 
 def test_chunk_sizes():

@@ -397,14 +397,18 @@ def task_chunks(payloads: Sequence[dict[str, Any]], tasks: int = CHUNK_TASKS, *,
     their loads, together. The scheduler's round trip and the base machine's pickling (one copy
     per chunk: the payloads of a chunk share one base object) are paid once per chunk, not per
     case; a worker that dies loses at most the chunks it held. The chunks' sizes differ by at most
-    one (``ceil(n / size)`` chunks of at most ``size``): with a few chunks per worker a short last
-    chunk would leave a worker idle while another still runs a full one.
+    one (``ceil(n / size)`` chunks of at most ``size``, fewer where that would put fewer than
+    :data:`CHUNK_MODAL`'s least in a modal chunk for a cluster of unknown size): with a few chunks
+    per worker a short last chunk would leave a worker idle while another still runs a full one.
     """
     if not payloads:
         return []
     modal = payloads[0].get("evaluator") is None and not _is_shared(payloads[0])
     size = chunk_size(len(payloads), modal=modal, workers=workers, tasks=tasks)
     count = math.ceil(len(payloads) / size)
+    least = CHUNK_MODAL[0] if modal and not workers else 1  # chunk_size's fewest, kept by the even split
+    if len(payloads) // count < least:
+        count = max(1, len(payloads) // least)
     small, larger = divmod(len(payloads), count)
     bounds = [i * small + min(i, larger) for i in range(count + 1)]
     return [list(payloads[lo:hi]) for lo, hi in itertools.pairwise(bounds)]
