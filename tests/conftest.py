@@ -84,8 +84,12 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
-    """One line: how long the warm-up took, and whether a part failed (its kernels then compile
-    at first use; the tests that use them say what is wrong)."""
+    """The random order's seed (to repeat a failing order), and one line: how long the warm-up
+    took, and whether a part failed (its kernels then compile at first use; the tests that use
+    them say what is wrong)."""
+    seed = getattr(terminalreporter.config.option, "randomly_seed", None)
+    if isinstance(seed, int):  # pytest-randomly's order: `-p randomly --randomly-seed=N` repeats it
+        terminalreporter.write_line(f"random order: --randomly-seed={seed}")
     if "statuses" in _warm_up:
         statuses = _warm_up["statuses"]
         state = "ok" if not any(statuses) else f"exit statuses {statuses}"

@@ -128,35 +128,62 @@ def test_while_waiting_is_called_until_the_childs_value_comes():
     assert not part.forked
 
 
-def test_figures_handed_over_by_the_child_save_the_files_the_child_would_write(tmp_path, monkeypatch):
+HAND_OVER = """
+import json, sys
+from pathlib import Path
+import matplotlib as mpl
+from tbmdyn import api
+from tbmdyn.report.figure_jobs import FigureJobs
+from tbmdyn.report.forked import Forked
+from tbmdyn.report.time_part import time_part
+
+mpl.rcParams["svg.hashsalt"] = "fixed"  # SVG ids are random per save otherwise
+root = Path(sys.argv[1])
+machine = api.load_machine(None)
+report = api.modal(machine)
+folders = {}
+for name in ("handed", "here"):
+    folders[name] = root / name
+    (folders[name] / "figures").mkdir(parents=True)
+    (folders[name] / "data").mkdir()
+part = Forked(lambda: time_part(folders["handed"], False, report, machine, 0.3, hand_over=True))
+forked = part.forked
+handed = part.result()
+drawn_in_child = [p.name for p in (folders["handed"] / "figures").iterdir()]
+jobs = FigureJobs(workers=2)
+for job in handed.figures:
+    jobs.save(*job)
+jobs.wait()
+here = time_part(folders["here"], False, report, machine, 0.3)
+print(json.dumps({"forked": forked, "drawn_in_child": drawn_in_child,
+                  "stems": [stem for _, _, stem, _ in handed.figures], "here_figures": len(here.figures),
+                  "same_html": handed.time_html == here.time_html and handed.loads_html == here.loads_html}))
+"""
+
+
+def test_figures_handed_over_by_the_child_save_the_files_the_child_would_write(tmp_path):
     """The report's time part hands its figures, pickled with its value, to the report's figure
-    children (``hand_over``): their files are the bytes of the part's figures saved in place."""
-    import matplotlib as mpl
+    children (``hand_over``): their files are the bytes of the part's figures saved in place.
 
-    from tbmdyn import api
-    from tbmdyn.report.figure_jobs import FigureJobs
-    from tbmdyn.report.time_part import time_part
+    Run in a fresh interpreter, as ``tbmdyn report`` runs: in a test worker that other tests have
+    used, matplotlib's process-wide state (a backend chosen, pyplot imported) made one label of an
+    unpickled figure land 19 pt away from the same figure drawn in place (about one full run in 30);
+    the report's process never has that state, and the property is the report's."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
 
-    monkeypatch.setitem(mpl.rcParams, "svg.hashsalt", "fixed")  # SVG ids are random per save otherwise
-    machine = api.load_machine(None)
-    report = api.modal(machine)
-    folders = {}
-    for name in ("handed", "here"):
-        folders[name] = tmp_path / name
-        (folders[name] / "figures").mkdir(parents=True)
-        (folders[name] / "data").mkdir()
-    part = Forked(lambda: time_part(folders["handed"], False, report, machine, 0.3, hand_over=True))
-    assert part.forked
-    handed = part.result()
-    assert not list((folders["handed"] / "figures").iterdir())  # nothing drawn in the child
-    assert [stem for _, _, stem, _ in handed.figures] == [
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    proc = subprocess.run([sys.executable, "-c", HAND_OVER, str(tmp_path)], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert got["forked"] and got["drawn_in_child"] == []  # nothing drawn in the child
+    assert got["stems"] == [
         "loads", "time_histories", "spectra", "mesh_forces", "load_sharing", "bearing_locus", "part_lives"]
-    jobs = FigureJobs(workers=2)
-    for job in handed.figures:
-        jobs.save(*job)
-    jobs.wait()
-    here = time_part(folders["here"], False, report, machine, 0.3)
-    assert here.figures == [] and handed.time_html == here.time_html and handed.loads_html == here.loads_html
-    a, b = _files(folders["handed"]), _files(folders["here"])
+    assert got["here_figures"] == 0 and got["same_html"]
+    a, b = _files(tmp_path / "handed"), _files(tmp_path / "here")
     assert len(a) >= 14 and a.keys() == b.keys()  # 7 figures, 7 CSVs
     assert [k for k in a if a[k] != b[k]] == []
