@@ -333,7 +333,6 @@ def _csr(A) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A.indptr.astype(np.int64), A.indices.astype(np.int64), np.ascontiguousarray(A.data, dtype=np.float64)
 
 
-
 def _emit_block(decimators: list, full: list[np.ndarray], out_x: np.ndarray, out_v: np.ndarray, out_a: np.ndarray,
                 thin: bool, i_start: int, k_lo: int, k_hi: int, output_every: int, thinned: int) -> int:
     """Chunk rows ``k_lo .. k_hi - 1`` of the full-rate block to the filters, or thinned into the
@@ -349,6 +348,7 @@ def _emit_block(decimators: list, full: list[np.ndarray], out_x: np.ndarray, out
                 thin_rows(out, i_start + k_lo, buf[:rows], output_every)
         thinned = (i_start + k_hi - 1) // output_every + 1
     return thinned
+
 
 def integrate_sparse(M: np.ndarray, C: np.ndarray, K_base: np.ndarray, force: np.ndarray | ForceCallable,
                      dt: float, n_steps: int, *, mesh: MeshVariation | None = None, beta: float = 0.25,
