@@ -12,7 +12,7 @@ and all 17 channels are identified like the 12 (2-110 Hz, the close-mode fit in 
 Which model modes each set can show at all is the Cramér-Rao rule (`observability`, computed
 from the model, docs/model.md §17), given beside each table. Prints one JSON document.
 
-    PYTHONPATH=src python benchmarks/measured_loop.py [DURATION_S] [DT_S] [OUT_DIR]
+    PYTHONPATH=src python benchmarks/measured_loop.py [DURATION_S] [DT_S] [OUT_DIR] [SEED]
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ def main() -> None:
     duration = float(sys.argv[1]) if len(sys.argv) > 1 else 600.0
     dt = float(sys.argv[2]) if len(sys.argv) > 2 else 2.5e-4
     out = Path(sys.argv[3]) if len(sys.argv) > 3 else Path("measured-loop")
+    seed = int(sys.argv[4]) if len(sys.argv) > 4 else 7
     out.mkdir(parents=True, exist_ok=True)
     base = tbmdyn.load_machine()
     truth = {p: float(getattr(getattr(base, p.split(".")[0]), p.split(".")[1])) * f for p, f in CHANGED.items()}
@@ -59,7 +60,7 @@ def main() -> None:
     every = load_sensors(DRIVE)
     assert every.sensors[:len(sensors.sensors)] == sensors.sensors
     t0 = time.perf_counter()
-    full = simulated_record(tbmdyn.build(secret), every, duration=duration, dt=dt, noise=0.05, seed=7)
+    full = simulated_record(tbmdyn.build(secret), every, duration=duration, dt=dt, noise=0.05, seed=seed)
     t_sim = time.perf_counter() - t0
     rec = Record(full.time, full.values[:, :len(sensors.sensors)], sensors, full.source, attrs=full.attrs)
     speeds = [i for i, s in enumerate(every.sensors) if s.quantity == "speed"]
@@ -104,7 +105,7 @@ def main() -> None:
     t_fit = time.perf_counter() - t0
     doc = {
         "duration_s": duration, "dt_s": dt, "sample_rate_hz": a.sample_rate, "channels": len(a.channels),
-        "noise": 0.05, "seed": 7, "csv_equals_uff": same, "seconds": {"simulate": t_sim, "identify": t_id,
+        "noise": 0.05, "seed": seed, "csv_equals_uff": same, "seconds": {"simulate": t_sim, "identify": t_id,
                                                                        "calibrate": t_fit},
         "identified": ident.to_pandas().to_dict(orient="records"),
         "against_truth": vs_truth.to_pandas().assign(newmark_model_hz=f_true, crb=[

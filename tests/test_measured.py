@@ -25,6 +25,7 @@ import tbmdyn
 from helpers import one_line_error
 from tbmdyn.analysis.calibrate import Bound, Calibration, calibrate, measured_targets
 from tbmdyn.analysis.compare import compare_modes, harmonics_of, model_modes, subspace_mac
+from tbmdyn.analysis.observability import observability
 from tbmdyn.analysis.oma import Harmonic, OMASettings, identify
 from tbmdyn.analysis.sensitivity import get_parameter, with_parameters
 from tbmdyn.analysis.synthetic import newmark_frequency, simulated_record
@@ -174,11 +175,19 @@ def test_a_periodic_force_is_a_harmonic_not_a_mode():
     assert res.harmonics[0].frequency_hz == pytest.approx(3.3, rel=1e-3)
 
 
-def test_identification_finds_the_observed_modes_within_1_percent_and_mac_0_9(identified, secret):
+def test_identification_finds_the_observed_modes_within_1_percent_and_mac_0_9(identified, secret, record):
     model = model_modes(tbmdyn.build(secret), load_sensors(SENSORS), BAND)
     f_run = newmark_frequency([model.group_frequency(g) for g in range(len(model.groups))], DT)
-    cmp_ = compare_modes(identified, model, model_hz=f_run)
+    rms = record.values.std(axis=0) / np.sqrt(1 + 0.05**2)  # the signal's RMS: the noise adds 5 % in quadrature
+    def rule(seconds: float):
+        return observability(tbmdyn.build(secret), load_sensors(SENSORS), duration_s=seconds,
+                             sample_rate_hz=record.sample_rate, channel_rms=rms[:len(model.channels)], band_hz=BAND)
+
+    seen = rule(float(record.time[-1] - record.time[0]))
+    cmp_ = compare_modes(identified, model, model_hz=f_run, observability=seen)
     table = cmp_.to_pandas().assign(run_hz=f_run)
+    # the criterion: every group the sensors observe is identified, none is missed
+    assert set(table["status"]) <= {"identified", "not excited", "not observable"}, table
     structural = table[table["model_hz"] > 12.0]  # the modes of the cutterhead, ring and main beam
     assert len(structural) >= 4
     assert structural["observed"].all()
@@ -187,9 +196,18 @@ def test_identification_finds_the_observed_modes_within_1_percent_and_mac_0_9(id
     assert (structural["status"] == "identified").all(), table
     # the motor modes (three groups of 6 % damping within 3 %): the five repeated ones (3-7) get no
     # force from the cutting loads (tests/test_measured_observability.py), so they are "not excited";
-    # the other two are excited weakly and not resolved by these sensors: a mode is found in their
-    # band, but its shape matches neither (docs/model.md §17)
-    assert table.set_index("model_mode").loc["3-7", "status"] == "not excited"
+    # the other two are excited weakly and their shapes are not determined by 90 s of these sensors
+    # (an efficient estimate reaches MAC 0.9 with probability <= 0.03, docs/model.md §17); a mode is
+    # found in their band all the same
+    by_mode = table.set_index("model_mode")
+    assert by_mode.loc["3-7", "status"] == "not excited"
+    assert list(by_mode.loc[["1", "2"], "status"]) == ["not observable"] * 2, table
+    assert (seen.mac_probability[:2] < 0.1).all() and (seen.mac_probability[3:] > 0.9973).all(), seen.to_pandas()
+    # over the 10 minutes the expected MAC of both passes 0.9 (0.94, 0.93), but an efficient
+    # estimate still misses it in one record of 12 and one of 5: not the 99.7 % the frequency is held to
+    ten = rule(600.0)
+    assert (ten.expected_mac[:2] > 0.9).all() and (ten.mac_probability[:2] < 0.95).all(), ten.to_pandas()
+    assert not ten.observable[:2].any() and ten.observable[3:].all(), ten.to_pandas()
     motor_band = (0.97 * table["model_hz"].iloc[0], 1.03 * table[table["model_hz"] < 12.0]["model_hz"].max())
     assert any(motor_band[0] <= f <= motor_band[1] for f in identified.frequencies_hz)
     # the gear mesh lines are harmonics, never modes

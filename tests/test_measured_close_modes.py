@@ -117,7 +117,8 @@ def test_default_machine_the_weak_motor_modes_are_excited_but_their_shapes_not_d
     for g in ("1", "2"):
         assert t.loc[g, "crb_known_shapes"] < t.loc[g, "crb"] < 0.01 / 3
         assert not bool(t.loc[g, "observable"]) and t.loc[g, "expected_mac"] < 0.9
-        assert t.loc[g, "reason"].startswith("shape not determined: expected MAC <= 0.")
+        assert t.loc[g, "mac_probability"] < 0.9
+        assert t.loc[g, "reason"].startswith("shape not determined: MAC >= 0.9 with probability <= 0.")
     assert bool(t.loc["8", "observable"]) and t.loc["8", "expected_mac"] > 0.999
     assert not bool(t.loc["3-7", "excited"]) and not bool(t.loc["3-7", "observable"])
     axial = sensors_from_dict({"sensor": [{"channel": "Z", "quantity": "acceleration", "unit": "m/s^2",

@@ -11,6 +11,9 @@ Each check has its answer written here, independent of the module:
   the same for each of the m - 1 directions and orthogonal to every other parameter (their changes
   of ``S`` are multiples of ``phi phi^T``): the expected MAC loss is ``(m - 1) tr(cov) / |phi|^2``;
 * the expected MAC ``E[1 / (1 + z^T z)]`` against a seeded sampling of ``z``;
+* the probability ``P(1 / (1 + z^T z) >= 0.9)`` against the closed forms of ``mu chi^2_1`` (an error
+  function), ``mu chi^2_2`` (an exponential) and ``mu_1 chi^2_2 + mu_2 chi^2_2`` (the hypoexponential
+  law), and against a seeded sampling of a 22-dimensional ``z``;
 * a close pair (10.0 and 10.1 Hz, 6 % damping, three sensors: the record of
   tests/test_measured_close_ml.py), where the shapes cost frequency information, and an isolated
   mode with a real shape, where they cost none.
@@ -25,8 +28,10 @@ import pytest
 from scipy.integrate import quad
 
 from tbmdyn.analysis.observability import (
+    coverage,
     expected_mac,
     fisher_bound,
+    mac_probability,
     modal_system,
     observability_reason,
     shape_bound,
@@ -135,12 +140,53 @@ def test_in_a_close_pair_the_unknown_shapes_cost_frequency_information_and_the_w
     assert long.mac_loss[0] == pytest.approx(short.mac_loss[0] / 10, rel=1e-9)
 
 
+def test_the_probability_of_reaching_mac_0_9_is_that_of_the_chi_square_laws():
+    """MAC >= 0.9 when X = z^T z <= 1/9: written here from the laws, not from Imhof's integral."""
+    x = 1.0 / 9.0
+    for mu in (0.002, 0.02, 0.2):
+        assert mac_probability(np.array([[mu]])) == pytest.approx(math.erf(math.sqrt(x / (2 * mu))), abs=1e-9)
+        assert mac_probability(np.diag([mu, mu])) == pytest.approx(1 - math.exp(-x / (2 * mu)), abs=1e-9)
+    m1, m2 = 0.004, 0.03  # X = 2 m1 Exp(1) + 2 m2 Exp(1): rates 1 / (2 m1), 1 / (2 m2)
+    r1, r2 = 1 / (2 * m1), 1 / (2 * m2)
+    cdf = 1 - (r2 * math.exp(-r1 * x) - r1 * math.exp(-r2 * x)) / (r2 - r1)
+    assert mac_probability(np.diag([m1, m1, m2, m2])) == pytest.approx(cdf, abs=1e-9)
+    # another required MAC moves x: 0.8 -> x = 1/4
+    assert mac_probability(np.diag([m2, m2]), 0.8) == pytest.approx(1 - math.exp(-0.25 / (2 * m2)), abs=1e-9)
+    assert mac_probability(np.zeros((6, 6))) == 1.0
+    assert mac_probability(np.diag([m1, math.inf])) == 0.0
+    assert mac_probability(np.diag([m1, m1]), 1.0) == 0.0
+    with pytest.raises(ValueError, match="required"):
+        mac_probability(np.eye(2), 0.0)
+
+
+def test_the_probability_of_a_correlated_error_matches_sampling_and_falls_as_the_covariance_grows():
+    """A 22-dimensional covariance (the size of the motor groups' shape blocks: 2 x 11 directions)
+    against 400000 seeded draws, held to 5 standard errors; adding any positive semidefinite
+    covariance can only lower the probability (Anderson's theorem, docs/model.md §17)."""
+    rng = np.random.default_rng(11)
+    a = rng.standard_normal((22, 22)) * 0.012
+    cov = a @ a.T
+    z = rng.multivariate_normal(np.zeros(22), cov, size=400000)
+    hit = (1.0 / (1.0 + np.sum(z**2, axis=1))) >= 0.9
+    p, se = hit.mean(), math.sqrt(hit.mean() * (1 - hit.mean()) / len(hit))
+    assert 0.2 < p < 0.98  # neither certain nor hopeless: the test can tell
+    assert abs(mac_probability(cov) - p) < 5 * se
+    b = rng.standard_normal((22, 3)) * 0.01
+    assert mac_probability(cov + b @ b.T) < mac_probability(cov)
+
+
 def test_the_reason_names_the_bound_that_fails():
-    assert observability_reason(True, 0.001, 0.95) == ""
-    assert observability_reason(False, math.nan, math.nan) == "not excited"
-    assert observability_reason(True, 0.001, 0.876) == "shape not determined: expected MAC <= 0.88"
-    assert observability_reason(True, math.inf, 0.5).startswith("frequency not determined")
-    assert "; shape not determined" in observability_reason(True, 0.004, 0.5)
+    assert coverage(3.0) == pytest.approx(0.99730020, abs=1e-8)
+    assert observability_reason(True, 0.001, mac_probability=0.999) == ""
+    assert observability_reason(False, math.nan, mac_probability=math.nan) == "not excited"
+    assert observability_reason(True, 0.001, mac_probability=0.41, expected_mac=0.876) == (
+        "shape not determined: MAC >= 0.9 with probability <= 0.41 < 0.997 (expected MAC <= 0.88)")
+    # just below the coverage the printed value (rounded down) stays below it
+    assert "probability <= 0.996 < 0.997" in observability_reason(True, 0.001, mac_probability=0.9969)
+    # a lower confidence asks a lower probability of both bounds
+    assert observability_reason(True, 0.004, mac_probability=0.96, confidence=2.0) == ""
+    assert observability_reason(True, math.inf, mac_probability=1.0).startswith("frequency not determined")
+    assert "; shape not determined" in observability_reason(True, 0.004, mac_probability=0.5)
 
 
 def pair_record(system_shapes, seconds: float, seed: int) -> np.ndarray:

@@ -31,12 +31,14 @@ computed here without it (docs/model.md §17, "Observable"):
    identification from operation knows: each member's sensor shape off its group's span, a
    constant Hermitian change of the modal-force matrix over the near poles and their conjugates,
    and each channel's noise level. It gives the frequency's bound and, from the shape block of
-   the inverse information, the expected MAC ``E[1 / (1 + |delta_perp|^2 / |phi|^2)]``, an upper
-   bound of any unbiased estimate's.
+   the inverse information, the expected MAC ``E[1 / (1 + |delta_perp|^2 / |phi|^2)]`` and the
+   probability ``P(MAC >= mac_required)``, upper bounds of any unbiased estimate's.
 3. **Rule.** A group is *observable* when ``confidence * crb <= tolerance`` (defaults 3 and 1 %:
    an efficient estimate is inside the issue's 1 % with 99.7 % probability), ``crb`` the bound
-   with the shapes unknown, and its expected MAC reaches ``mac_required`` (0.9); the reason
-   names the bound that fails. The table also gives ``snr``, the group's response power inside
+   with the shapes unknown, and an efficient estimate of its shape reaches ``mac_required`` (0.9)
+   with the same probability (:func:`coverage`, 0.9973 for 3 sigma); the reason names the bound
+   that fails. The expected MAC alone would not do: at an expected 0.93 one record in five misses
+   0.9 however good the estimator. The table also gives ``snr``, the group's response power inside
    its half-power band against the noise there, summed over the channels.
 """
 
@@ -54,9 +56,9 @@ from tbmdyn.errors import InputError
 from tbmdyn.measurement.sensors import SensorSet, observation_matrix
 from tbmdyn.model.tbm import TBMModel
 
-__all__ = ["ModalSystem", "Observability", "ShapeBound", "complement", "expected_mac", "fisher_bound", "group_modes",
-           "load_spectrum", "modal_system", "observability", "observability_reason", "sensor_shapes", "shape_bound",
-           "status_with_reason"]
+__all__ = ["ModalSystem", "Observability", "ShapeBound", "complement", "coverage", "expected_mac", "fisher_bound",
+           "group_modes", "load_spectrum", "mac_probability", "modal_system", "observability", "observability_reason",
+           "sensor_shapes", "shape_bound", "status_with_reason"]
 
 GROUP_TOLERANCE = 1e-4
 """Relative frequency difference below which two modes count as one repeated frequency (as in
@@ -291,6 +293,9 @@ class ShapeBound:
     expected_mac: np.ndarray
     near: list[int]
     parameters: int
+    mac_probability: np.ndarray | None = None
+    """Per member, :func:`mac_probability` of the bound's covariance: the largest probability with
+    which an unbiased estimate with Gaussian errors reaches ``mac_required``."""
 
 
 def sensor_shapes(system: ModalSystem, g: int) -> np.ndarray:
@@ -365,9 +370,63 @@ def expected_mac(mac_covariance: np.ndarray) -> float:
     return float(value)
 
 
+def mac_probability(mac_covariance: np.ndarray, required: float = 0.9) -> float:
+    """``P(1 / (1 + z^T z) >= required)`` for ``z ~ N(0, mac_covariance)``: the probability that an
+    estimate whose error off the true shape, in units of its norm, has that covariance reaches the
+    MAC ``required``.
+
+    ``X = z^T z = sum mu_j chi^2_1`` (``mu_j`` the eigenvalues) and the MAC reaches ``required``
+    when ``X <= x = 1 / required - 1``. Imhof's inversion of the characteristic function gives
+
+        P(X > x) = 1/2 + (1/pi) int_0^inf sin(theta(u)) / (u rho(u)) du,
+        theta(u) = sum_j arctan(mu_j u) / 2 - x u / 2,   rho(u) = prod_j (1 + mu_j^2 u^2)^(1/4),
+
+    integrated directly over its first period of ``x u / 2`` and beyond it as two Fourier integrals
+    (``sin(theta) = sin(A) cos(x u / 2) - cos(A) sin(x u / 2)``, ``A`` the smooth arctan sum; QUADPACK's
+    QAWF), which converge however slowly ``1 / (u rho)`` decays with few directions.
+
+    >>> round(mac_probability(np.diag([0.01, 0.01])), 6)  # chi^2_2 / 100 <= 1/9: 1 - exp(-50 / 9)
+    0.996134
+    """
+    from scipy.integrate import quad
+
+    if not 0.0 < required <= 1.0:
+        raise ValueError("required must be in (0, 1]")
+    mu = np.clip(np.linalg.eigvalsh(0.5 * (mac_covariance + mac_covariance.T)), 0.0, None)
+    if not np.isfinite(mu).all():
+        return 0.0
+    x = 1.0 / required - 1.0
+    mu = mu[mu > 1e-15 * max(x, 1e-300)]  # below that a direction moves X by less than rounding
+    if not len(mu):
+        return 1.0
+    if x == 0.0:
+        return 0.0
+
+    def integrand(u: float) -> float:
+        if u == 0.0:
+            return 0.5 * (float(np.sum(mu)) - x)
+        theta = 0.5 * float(np.sum(np.arctan(mu * u))) - 0.5 * x * u
+        return math.sin(theta) / (u * math.exp(0.25 * float(np.sum(np.log1p((mu * u) ** 2)))))
+
+    def amplitude(u: float) -> float:
+        return 1.0 / (u * math.exp(0.25 * float(np.sum(np.log1p((mu * u) ** 2)))))
+
+    def phase(u: float) -> float:
+        return 0.5 * float(np.sum(np.arctan(mu * u)))
+
+    w = 0.5 * x
+    start = 2.0 * math.pi / w
+    total = quad(integrand, 0.0, start, limit=400, epsabs=1e-13, epsrel=1e-12)[0]
+    total += quad(lambda u: math.sin(phase(u)) * amplitude(u), start, np.inf, weight="cos", wvar=w,
+                  limlst=200, epsabs=1e-13)[0]
+    total -= quad(lambda u: math.cos(phase(u)) * amplitude(u), start, np.inf, weight="sin", wvar=w,
+                  limlst=200, epsabs=1e-13)[0]
+    return float(min(max(0.5 - total / math.pi, 0.0), 1.0))
+
+
 def shape_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np.ndarray, noise_psd: np.ndarray,
                 duration_s: float, *, bins: int = 400, half_widths: float = 6.0,
-                shapes_known: bool = False, noise_known: bool = False) -> ShapeBound:
+                shapes_known: bool = False, noise_known: bool = False, mac_required: float = 0.9) -> ShapeBound:
     """Cramér-Rao bounds of group ``g``'s frequency and shapes when the shapes, the modal forces and
     the noise levels are unknown as well (docs/model.md §17, "Observable").
 
@@ -410,11 +469,12 @@ def shape_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np
     crb = math.sqrt(max(float(cov[0, 0]), 0.0)) / f0 if np.isfinite(cov[0, 0]) else math.inf
     norms = np.linalg.norm(sensor_shapes(system, g), axis=0) ** 2
     if shapes_known:
-        loss, mac = np.zeros(len(norms)), np.ones(len(norms))
+        loss, mac, prob = np.zeros(len(norms)), np.ones(len(norms)), np.ones(len(norms))
     else:
         loss = np.array([float(np.trace(cov[b, b])) / n for b, n in zip(blocks, norms, strict=True)])
         mac = np.array([expected_mac(cov[b, b] / n) for b, n in zip(blocks, norms, strict=True)])
-    return ShapeBound(crb=crb, mac_loss=loss, expected_mac=mac, near=near, parameters=len(dS))
+        prob = np.array([mac_probability(cov[b, b] / n, mac_required) for b, n in zip(blocks, norms, strict=True)])
+    return ShapeBound(crb=crb, mac_loss=loss, expected_mac=mac, near=near, parameters=len(dS), mac_probability=prob)
 
 
 @dataclass(frozen=True)
@@ -426,8 +486,10 @@ class Observability:
     forces and the noise levels unknown, :func:`shape_bound`; NaN when not excited),
     ``crb_known_shapes`` (the same with the shapes known, :func:`fisher_bound`), ``expected_mac``
     (the upper bound of the expected MAC of its shape, the best member of a repeated group),
+    ``mac_probability`` (the upper bound of the probability that its shape reaches
+    ``mac_required``, :func:`mac_probability`; the best member),
     ``snr`` (its half-power-band power over the noise there, summed over the channels),
-    ``observable`` (``confidence * crb <= tolerance`` and ``expected_mac >= mac_required``),
+    ``observable`` (``confidence * crb <= tolerance`` and ``mac_probability >= coverage(confidence)``),
     ``reasons`` (why not: the bound that fails, "" when observable), ``labels`` (1-based numbers
     among the band's modes, as in :func:`tbmdyn.analysis.compare.model_modes`).
     """
@@ -449,6 +511,7 @@ class Observability:
     expected_mac: np.ndarray | None = None
     reasons: tuple[str, ...] = ()
     mac_required: float = 0.9
+    mac_probability: np.ndarray | None = None
 
     def at(self, frequency_hz: float) -> int | None:
         """The group whose natural frequency is ``frequency_hz`` (to 1e-6 relative), or None."""
@@ -459,13 +522,14 @@ class Observability:
 
     def to_pandas(self) -> pd.DataFrame:
         """One row per group: mode, frequency, damping, excited, crb, crb_known_shapes, expected_mac,
-        snr, observable, reason."""
+        mac_probability, snr, observable, reason."""
         n = len(self.labels)
         nan = np.full(n, math.nan)
         return pd.DataFrame({"model_mode": list(self.labels), "model_hz": self.frequency_hz,
                              "model_damping": self.damping_ratio, "excited": self.excited, "crb": self.crb,
                              "crb_known_shapes": nan if self.crb_known_shapes is None else self.crb_known_shapes,
                              "expected_mac": nan if self.expected_mac is None else self.expected_mac,
+                             "mac_probability": nan if self.mac_probability is None else self.mac_probability,
                              "snr": self.snr, "observable": self.observable,
                              "reason": list(self.reasons) if self.reasons else [""] * n})
 
@@ -498,7 +562,8 @@ def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sampl
     tolerance, confidence : float
         The frequency is determined when ``confidence * crb <= tolerance``.
     mac_required : float
-        The shape is determined when the bound's expected MAC reaches it (the issue's 0.9).
+        The shape is determined when an efficient estimate reaches this MAC (the issue's 0.9) with
+        the frequency rule's probability, :func:`coverage` of ``confidence``.
     load_seconds : float
         Seconds of the load model behind its spectrum (0.125 Hz Welch resolution).
 
@@ -506,7 +571,8 @@ def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sampl
     -------
     Observability
         Per group: excited, Cramér-Rao bounds of the frequency (shapes unknown and known), the
-        expected MAC, SNR, observable and the reason when not.
+        expected MAC and the probability of reaching ``mac_required``, SNR, observable and the
+        reason when not.
 
     Examples
     --------
@@ -538,36 +604,52 @@ def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sampl
     noise_psd = (np.maximum(noise, 1e-6) * np.maximum(rms, 1e-300)) ** 2 / (0.5 * sample_rate_hz)
     inband = [g for g in range(len(system.natural_hz)) if band_hz[0] <= system.natural_hz[g] <= band_hz[1]
               and system.damping[g] < 1.0]
-    crb, known, mac = (np.full(len(inband), math.nan) for _ in range(3))
+    crb, known, mac, prob = (np.full(len(inband), math.nan) for _ in range(4))
     snr = np.zeros(len(inband))
     for i, g in enumerate(inband):
         if system.excited[g]:
             known[i], snr[i], _ = fisher_bound(system, g, freq, csd, noise_psd, duration_s)
-            bound = shape_bound(system, g, freq, csd, noise_psd, duration_s)
+            bound = shape_bound(system, g, freq, csd, noise_psd, duration_s, mac_required=mac_required)
             crb[i], mac[i] = bound.crb, float(np.max(bound.expected_mac))
+            prob[i] = float(np.max(bound.mac_probability))
     labels, k = [], 0
     for g in inband:
         m = len(system.lam[g])
         labels.append(f"{k + 1}" if m == 1 else f"{k + 1}-{k + m}")
         k += m
     exc = system.excited[inband]
-    reasons = tuple(observability_reason(bool(e), c, a, tolerance=tolerance, confidence=confidence,
-                                         mac_required=mac_required) for e, c, a in zip(exc, crb, mac, strict=True))
+    reasons = tuple(observability_reason(bool(e), c, mac_probability=p, expected_mac=a, tolerance=tolerance,
+                                         confidence=confidence, mac_required=mac_required)
+                    for e, c, a, p in zip(exc, crb, mac, prob, strict=True))
     return Observability(frequency_hz=system.natural_hz[inband], damping_ratio=system.damping[inband], excited=exc,
                          crb=crb, snr=snr, observable=np.array([not r for r in reasons], bool),
                          labels=tuple(labels), channels=tuple(s.channel for s in motion), duration_s=float(duration_s),
                          sample_rate_hz=float(sample_rate_hz), noise=float(noise), tolerance=tolerance,
                          confidence=confidence, crb_known_shapes=known, expected_mac=mac, reasons=reasons,
-                         mac_required=mac_required)
+                         mac_required=mac_required, mac_probability=prob)
 
 
-def observability_reason(excited: bool, crb: float, mac: float, *, tolerance: float = 0.01, confidence: float = 3.0,
-                         mac_required: float = 0.9) -> str:
+def coverage(confidence: float) -> float:
+    """``P(|z| <= confidence)`` for a standard normal ``z``: the probability with which the frequency
+    rule's efficient estimate is inside the tolerance (0.9973 for 3), which the shape rule asks too.
+
+    >>> round(coverage(3.0), 4)
+    0.9973
+    """
+    return math.erf(confidence / math.sqrt(2.0))
+
+
+def observability_reason(excited: bool, crb: float, *, mac_probability: float, expected_mac: float = math.nan,
+                         tolerance: float = 0.01, confidence: float = 3.0, mac_required: float = 0.9) -> str:
     """Why a group is not observable, naming the bound that fails ("" when it is observable).
 
-    >>> observability_reason(True, 0.0007, 0.62)
-    'shape not determined: expected MAC <= 0.62'
-    >>> observability_reason(True, 0.005, 0.95)
+    The frequency is determined when ``confidence * crb <= tolerance``; the shape when the bound's
+    probability of reaching ``mac_required`` is at least :func:`coverage` of ``confidence``, the
+    frequency rule's own probability.
+
+    >>> observability_reason(True, 0.0007, mac_probability=0.41, expected_mac=0.93)
+    'shape not determined: MAC >= 0.9 with probability <= 0.41 < 0.997 (expected MAC <= 0.93)'
+    >>> observability_reason(True, 0.005, mac_probability=1.0)
     'frequency not determined: 3 sigma_f / f = 1.50 % > 1 %'
     """
     if not excited:
@@ -576,8 +658,11 @@ def observability_reason(excited: bool, crb: float, mac: float, *, tolerance: fl
     if not confidence * crb <= tolerance:  # NaN or infinite: not determined
         why.append(f"frequency not determined: {confidence:g} sigma_f / f = {100 * confidence * crb:.2f} % "
                    f"> {100 * tolerance:g} %")
-    if not mac >= mac_required:
-        why.append(f"shape not determined: expected MAC <= {mac:.2f}")
+    need = coverage(confidence)
+    if not mac_probability >= need:
+        shown = math.floor(mac_probability * 1000.0) / 1000.0 if mac_probability == mac_probability else math.nan
+        why.append(f"shape not determined: MAC >= {mac_required:g} with probability <= {shown:g} < {need:.3f}"
+                   + ("" if expected_mac != expected_mac else f" (expected MAC <= {expected_mac:.2f})"))
     return "; ".join(why)
 
 

@@ -312,8 +312,11 @@ class ObservabilityRow(_Doc):
     crb_known_shapes: Number = Field(description="the same bound with the sensor shapes known")
     expected_mac: Number = Field(
         description="upper bound of the expected MAC of its identified shape (null: not excited)")
+    mac_probability: Number = Field(
+        description="upper bound of the probability that its identified shape reaches MAC 0.9 (null: not excited)")
     snr: Number = Field(description="its half-power-band power over the noise there, summed over the channels")
-    observable: bool = Field(description="confidence x crb <= tolerance and expected_mac >= 0.9 (docs/model.md §17)")
+    observable: bool = Field(description="confidence x crb <= tolerance and mac_probability >= P(|z| <= confidence), "
+                                               "0.9973 for 3 (docs/model.md §17)")
     reason: str = Field(description="why not observable, naming the bound that fails ('' when observable)")
 
 

@@ -59,8 +59,8 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
         o = mc.observability
         seen = (f"<em>not observable</em>, no unbiased estimate from a record of this length with these "
                 f"sensors and {o.noise:.0%} noise can pin its frequency within {o.tolerance:.0%} "
-                f"({o.confidence:g}&nbsp;&sigma; Cram&eacute;r-Rao bound) or is expected to reach MAC "
-                f"{o.mac_required:g} with its shape (the shapes, modal forces and noise levels unknown; the "
+                f"({o.confidence:g}&nbsp;&sigma; Cram&eacute;r-Rao bound) or reach MAC {o.mac_required:g} with "
+                f"its shape with the same probability (the shapes, modal forces and noise levels unknown; the "
                 f"reason names the bound, table below); ")
     else:
         seen = "<em>not observable</em>, no channel's value of its shape reaches 5 % of the largest; "
@@ -71,16 +71,19 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
     if mc.observability is not None:
         obs = mc.observability.to_pandas()
         obs_csv = page.csv(obs, "observability", index=False)
+        asked = f"P(MAC ≥ {mc.observability.mac_required:g}) ≤"
         parts.append(html_table(["model mode", "model f (Hz)", "excited", "σ_f / f (Cramér-Rao)",
-                                 "σ_f / f (shapes known)", "expected MAC ≤", "SNR", "observable", "reason"],
+                                 "σ_f / f (shapes known)", "expected MAC ≤", asked, "SNR", "observable", "reason"],
                                 [[r.model_mode, f"{r.model_hz:.3f}", "yes" if r.excited else "no",
                                   _num(r.crb, ".3%"), _num(r.crb_known_shapes, ".3%"), _num(r.expected_mac, ".3f"),
-                                  _num(r.snr, ".3g"), "yes" if r.observable else "no", r.reason or "-"]
+                                  _num(r.mac_probability, ".4f"), _num(r.snr, ".3g"), "yes" if r.observable else "no",
+                                  r.reason or "-"]
                                  for r in obs.itertuples()],
                                 table_id="observability", caption="What the record can show: the relative "
-                                "1-σ Cramér-Rao bound of each model group's frequency and the expected MAC of "
-                                "its shape, with the shapes, the modal forces and the noise levels unknown",
-                                numeric=(1, 3, 4, 5, 6)))
+                                "1-σ Cramér-Rao bound of each model group's frequency, the expected MAC of its "
+                                "shape and the probability that it reaches the MAC asked, with the shapes, the "
+                                "modal forces and the noise levels unknown",
+                                numeric=(1, 3, 4, 5, 6, 7)))
         parts.append(f'<p>Data: <a href="{escape(obs_csv)}">{escape(obs_csv)}</a> (docs/model.md §17).</p>')
     mac_csv = page.csv(pd.DataFrame(cmp_.mac), "mac_matrix")
     parts.append(page.figure(cmp_.plot(), "mac_matrix", "MAC of identified modes with the model's mode groups "
