@@ -26,7 +26,7 @@ from helpers import one_line_error
 from tbmdyn.analysis.calibrate import Bound, Calibration, calibrate, measured_targets
 from tbmdyn.analysis.compare import compare_modes, harmonics_of, model_modes, subspace_mac
 from tbmdyn.analysis.observability import observability
-from tbmdyn.analysis.oma import Harmonic, OMASettings, identify
+from tbmdyn.analysis.oma import Harmonic, OMASettings, close_clusters, identify
 from tbmdyn.analysis.sensitivity import get_parameter, with_parameters
 from tbmdyn.analysis.synthetic import newmark_frequency, simulated_record
 from tbmdyn.cli import app
@@ -188,6 +188,16 @@ def test_identification_finds_the_observed_modes_within_1_percent_and_mac_0_9(id
     table = cmp_.to_pandas().assign(run_hz=f_run)
     # the criterion: every group the sensors observe is identified, none is missed
     assert set(table["status"]) <= {"identified", "not excited", "not observable"}, table
+    # the independent method agrees: each mode paired with a model group whose half-power band overlaps
+    # no other identified mode's
+    # has its frequency-domain decomposition peak within 1 % and the same shape (the 51 Hz pair,
+    # 0.7 % apart at 2 % damping, is one peak of the first singular value)
+    crowded = {i for run in close_clusters(identified.modes) for i in run}
+    found = {cmp_.paired[g] for g in range(len(model.groups)) if cmp_.status(g) == "identified"}
+    alone = [identified.modes[j] for j in sorted(found - crowded)]
+    assert len(alone) >= 2
+    for m in alone:
+        assert abs(m.fdd_frequency_hz / m.frequency_hz - 1) < 0.01 and m.fdd_mac >= 0.9, m
     structural = table[table["model_hz"] > 12.0]  # the modes of the cutterhead, ring and main beam
     assert len(structural) >= 4
     assert structural["observed"].all()

@@ -27,11 +27,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from tbmdyn.analysis.mac_statistics import coverage, expected_mac, mac_probability
 from tbmdyn.analysis.observability import (
-    coverage,
-    expected_mac,
     fisher_bound,
-    mac_probability,
     modal_system,
     observability_reason,
     shape_bound,

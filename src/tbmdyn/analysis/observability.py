@@ -52,13 +52,14 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
+from tbmdyn.analysis.mac_statistics import coverage, expected_mac, mac_probability
 from tbmdyn.errors import InputError
 from tbmdyn.measurement.sensors import SensorSet, observation_matrix
 from tbmdyn.model.tbm import TBMModel
 
-__all__ = ["ModalSystem", "Observability", "ShapeBound", "complement", "coverage", "expected_mac", "fisher_bound",
-           "group_modes", "load_spectrum", "mac_probability", "modal_system", "observability", "observability_reason",
-           "sensor_shapes", "shape_bound", "status_with_reason"]
+__all__ = ["ModalSystem", "Observability", "ShapeBound", "complement", "fisher_bound", "group_modes", "load_spectrum",
+           "modal_system", "observability", "observability_reason", "sensor_shapes", "shape_bound",
+           "status_with_reason"]
 
 GROUP_TOLERANCE = 1e-4
 """Relative frequency difference below which two modes count as one repeated frequency (as in
@@ -351,79 +352,6 @@ def _force_changes(C: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def expected_mac(mac_covariance: np.ndarray) -> float:
-    """``E[1 / (1 + z^T z)]`` for ``z ~ N(0, mac_covariance)``: the expected MAC of an estimate whose
-    error off the true shape, in units of its norm, has that covariance.
-
-    With ``mu_j`` the eigenvalues, ``z^T z = sum mu_j chi^2_1`` and
-    ``E[1 / (1 + X)] = int_0^inf exp(-t) prod_j (1 + 2 t mu_j)^(-1/2) dt``.
-    """
-    from scipy.integrate import quad
-
-    mu = np.clip(np.linalg.eigvalsh(0.5 * (mac_covariance + mac_covariance.T)), 0.0, None)
-    if not len(mu) or float(mu.max()) == 0.0:
-        return 1.0
-    if not np.isfinite(mu).all():
-        return 0.0
-    value, _ = quad(lambda t: math.exp(-t - 0.5 * float(np.sum(np.log1p(2.0 * t * mu)))), 0.0, np.inf,
-                    limit=200, epsabs=1e-10, epsrel=1e-8)
-    return float(value)
-
-
-def mac_probability(mac_covariance: np.ndarray, required: float = 0.9) -> float:
-    """``P(1 / (1 + z^T z) >= required)`` for ``z ~ N(0, mac_covariance)``: the probability that an
-    estimate whose error off the true shape, in units of its norm, has that covariance reaches the
-    MAC ``required``.
-
-    ``X = z^T z = sum mu_j chi^2_1`` (``mu_j`` the eigenvalues) and the MAC reaches ``required``
-    when ``X <= x = 1 / required - 1``. Imhof's inversion of the characteristic function gives
-
-        P(X > x) = 1/2 + (1/pi) int_0^inf sin(theta(u)) / (u rho(u)) du,
-        theta(u) = sum_j arctan(mu_j u) / 2 - x u / 2,   rho(u) = prod_j (1 + mu_j^2 u^2)^(1/4),
-
-    integrated directly over its first period of ``x u / 2`` and beyond it as two Fourier integrals
-    (``sin(theta) = sin(A) cos(x u / 2) - cos(A) sin(x u / 2)``, ``A`` the smooth arctan sum; QUADPACK's
-    QAWF), which converge however slowly ``1 / (u rho)`` decays with few directions.
-
-    >>> round(mac_probability(np.diag([0.01, 0.01])), 6)  # chi^2_2 / 100 <= 1/9: 1 - exp(-50 / 9)
-    0.996134
-    """
-    from scipy.integrate import quad
-
-    if not 0.0 < required <= 1.0:
-        raise ValueError("required must be in (0, 1]")
-    mu = np.clip(np.linalg.eigvalsh(0.5 * (mac_covariance + mac_covariance.T)), 0.0, None)
-    if not np.isfinite(mu).all():
-        return 0.0
-    x = 1.0 / required - 1.0
-    mu = mu[mu > 1e-15 * max(x, 1e-300)]  # below that a direction moves X by less than rounding
-    if not len(mu):
-        return 1.0
-    if x == 0.0:
-        return 0.0
-
-    def integrand(u: float) -> float:
-        if u == 0.0:
-            return 0.5 * (float(np.sum(mu)) - x)
-        theta = 0.5 * float(np.sum(np.arctan(mu * u))) - 0.5 * x * u
-        return math.sin(theta) / (u * math.exp(0.25 * float(np.sum(np.log1p((mu * u) ** 2)))))
-
-    def amplitude(u: float) -> float:
-        return 1.0 / (u * math.exp(0.25 * float(np.sum(np.log1p((mu * u) ** 2)))))
-
-    def phase(u: float) -> float:
-        return 0.5 * float(np.sum(np.arctan(mu * u)))
-
-    w = 0.5 * x
-    start = 2.0 * math.pi / w
-    total = quad(integrand, 0.0, start, limit=400, epsabs=1e-13, epsrel=1e-12)[0]
-    total += quad(lambda u: math.sin(phase(u)) * amplitude(u), start, np.inf, weight="cos", wvar=w,
-                  limlst=200, epsabs=1e-13)[0]
-    total -= quad(lambda u: math.cos(phase(u)) * amplitude(u), start, np.inf, weight="sin", wvar=w,
-                  limlst=200, epsabs=1e-13)[0]
-    return float(min(max(0.5 - total / math.pi, 0.0), 1.0))
-
-
 def shape_bound(system: ModalSystem, g: int, load_freq: np.ndarray, load_csd: np.ndarray, noise_psd: np.ndarray,
                 duration_s: float, *, bins: int = 400, half_widths: float = 6.0,
                 shapes_known: bool = False, noise_known: bool = False, mac_required: float = 0.9) -> ShapeBound:
@@ -627,16 +555,6 @@ def observability(tbm: TBMModel, sensors: SensorSet, *, duration_s: float, sampl
                          sample_rate_hz=float(sample_rate_hz), noise=float(noise), tolerance=tolerance,
                          confidence=confidence, crb_known_shapes=known, expected_mac=mac, reasons=reasons,
                          mac_required=mac_required, mac_probability=prob)
-
-
-def coverage(confidence: float) -> float:
-    """``P(|z| <= confidence)`` for a standard normal ``z``: the probability with which the frequency
-    rule's efficient estimate is inside the tolerance (0.9973 for 3), which the shape rule asks too.
-
-    >>> round(coverage(3.0), 4)
-    0.9973
-    """
-    return math.erf(confidence / math.sqrt(2.0))
 
 
 def observability_reason(excited: bool, crb: float, *, mac_probability: float, expected_mac: float = math.nan,

@@ -35,6 +35,10 @@ with :mod:`strid`, a stabilisation diagram and an automatic choice of the physic
    (:func:`tbmdyn.analysis.oma_close.fit_close_modes`: Whittle likelihood, rank-one modal
    terms, the order chosen by BIC), started from SSI's poles in the window if any; such a mode
    has ``poles = 0`` (it is not a group of the stabilisation diagram).
+8. Cross-check by frequency-domain decomposition (:mod:`tbmdyn.analysis.oma_fdd`): the
+   singular values of the prepared channels' Welch spectral matrix; for each mode, the peak of the
+   first singular value within its half-power band and the MAC of the first singular vector there
+   with the mode's shape (``fdd_frequency_hz``, ``fdd_mac``; NaN when no peak lies inside).
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from tbmdyn.analysis.oma_fdd import SingularValueSpectrum, fdd_peak, singular_value_spectrum
 from tbmdyn.errors import InputError
 
 if TYPE_CHECKING:
@@ -113,6 +118,8 @@ class IdentifiedMode:
     """An identified mode (or a harmonic when ``harmonic`` names it).
 
     ``shape`` is complex, one value per channel in the channel's SI unit (relative scale).
+    ``fdd_frequency_hz`` and ``fdd_mac``: the frequency-domain decomposition's peak within the
+    mode's half-power band and the MAC of its shape with ``shape`` (NaN: no peak there).
     """
 
     frequency_hz: float
@@ -121,11 +128,14 @@ class IdentifiedMode:
     poles: int
     frequency_spread: float
     harmonic: str | None = None
+    fdd_frequency_hz: float = math.nan
+    fdd_mac: float = math.nan
 
 
 @dataclass(frozen=True)
 class Identification:
-    """The result of :func:`identify`: modes, harmonics, the stabilisation diagram's poles, the PSD."""
+    """The result of :func:`identify`: modes, harmonics, the stabilisation diagram's poles, the PSD,
+    and the singular values of the spectral matrix (:mod:`tbmdyn.analysis.oma_fdd`)."""
 
     modes: tuple[IdentifiedMode, ...]
     harmonics: tuple[IdentifiedMode, ...]
@@ -135,6 +145,7 @@ class Identification:
     channels: tuple[str, ...]
     sample_rate_hz: float
     settings: OMASettings = field(default_factory=OMASettings)
+    singular_values: SingularValueSpectrum | None = None
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -146,12 +157,14 @@ class Identification:
         return np.array([m.shape for m in self.modes]).T.reshape(len(self.channels), len(self.modes))
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row per identified mode and harmonic: frequency, damping ratio, poles, kind."""
+        """One row per identified mode and harmonic: frequency, damping ratio, poles, kind, and the
+        FDD cross-check (``fdd_frequency_hz``, ``fdd_mac``)."""
         rows = [{"frequency_hz": m.frequency_hz, "damping_ratio": m.damping_ratio, "poles": m.poles,
                  "frequency_spread": m.frequency_spread, "kind": "mode" if m.harmonic is None else "harmonic",
-                 "harmonic": m.harmonic or ""} for m in (*self.modes, *self.harmonics)]
+                 "harmonic": m.harmonic or "", "fdd_frequency_hz": m.fdd_frequency_hz, "fdd_mac": m.fdd_mac}
+                for m in (*self.modes, *self.harmonics)]
         frame = pd.DataFrame(rows, columns=["frequency_hz", "damping_ratio", "poles", "frequency_spread", "kind",
-                                            "harmonic"])
+                                            "harmonic", "fdd_frequency_hz", "fdd_mac"])
         return frame.sort_values("frequency_hz", ignore_index=True)
 
     def plot(self, model_hz: Sequence[float] = ()) -> Figure:
@@ -373,8 +386,21 @@ def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str],
     from scipy import signal
 
     fpsd, pxx = signal.welch(y, fs_id, nperseg=min(len(y), 2048), axis=0)
+    sv = singular_value_spectrum(y, fs_id)
+    modes = [_with_fdd(m, sv, scale) for m in modes]
     return Identification(modes=tuple(sorted(modes, key=lambda m: m.frequency_hz)),
                           harmonics=tuple(sorted(harm, key=lambda m: m.frequency_hz)),
                           poles=pd.DataFrame(records, columns=["order", "frequency_hz", "damping_ratio", "stable"]),
                           psd_frequency_hz=fpsd, psd_trace=pxx.sum(axis=1), channels=tuple(channels),
-                          sample_rate_hz=float(sample_rate_hz), settings=s)
+                          sample_rate_hz=float(sample_rate_hz), settings=s, singular_values=sv)
+
+
+def _with_fdd(mode: IdentifiedMode, sv: SingularValueSpectrum, scale: np.ndarray) -> IdentifiedMode:
+    """``mode`` with its FDD cross-check: the peak of the first singular value in its half-power
+    band, and the MAC of the singular vector there (scaled back to SI) with its shape."""
+    from dataclasses import replace
+
+    peak = fdd_peak(sv, mode.frequency_hz, mode.damping_ratio * mode.frequency_hz)
+    if peak is None:
+        return mode
+    return replace(mode, fdd_frequency_hz=peak.frequency_hz, fdd_mac=shape_mac(peak.shape * scale, mode.shape))

@@ -283,6 +283,10 @@ class IdentifiedMode(_Doc):
     frequency_spread: Number
     kind: str = Field(pattern="^(mode|harmonic)$", description="a structural mode, or a periodic line")
     harmonic: str = Field(description="the line it is, e.g. 'gear mesh x1' ('' for a mode)")
+    fdd_frequency_hz: Number = Field(
+        description="the frequency-domain decomposition's peak of the first singular value in the mode's "
+                    "half-power band (null: none, or a harmonic)")
+    fdd_mac: Number = Field(description="MAC of the first singular vector at that peak with the mode's shape")
 
 
 class ModelPair(_Doc):

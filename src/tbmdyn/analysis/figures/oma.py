@@ -21,8 +21,9 @@ __all__ = ["mac_figure", "spectra_figure", "stabilisation_figure"]
 
 @styled
 def stabilisation_figure(ident: Identification, model_hz: Sequence[float] = ()) -> Figure:
-    """Poles by model order over the summed PSD: stable poles dark, others light; identified
-    modes and harmonics as vertical lines, model frequencies as dashed lines."""
+    """Poles by model order over the summed PSD and the first two singular values of the spectral
+    matrix (FDD): stable poles dark, others light; identified modes and harmonics as vertical
+    lines, model frequencies as dashed lines."""
     fig = Figure(figsize=(9, 4.5))
     ax = fig.add_subplot()
     poles = ident.poles
@@ -39,8 +40,14 @@ def stabilisation_figure(ident: Identification, model_hz: Sequence[float] = ()) 
     ax.set_ylabel("model order")
     ax.set_xlim(*ident.settings.band_hz)
     twin = ax.twinx()
-    twin.semilogy(ident.psd_frequency_hz, ident.psd_trace, color="k", lw=0.7, alpha=0.6)
-    twin.set_ylabel("summed PSD (normalised channels)")
+    twin.semilogy(ident.psd_frequency_hz, ident.psd_trace, color="k", lw=0.7, alpha=0.6, label="summed PSD")
+    sv = ident.singular_values
+    if sv is not None:
+        for k, style in zip(range(min(2, sv.values.shape[1])), ("-", ":"), strict=False):
+            twin.semilogy(sv.frequency_hz, sv.values[:, k], color=OKABE_ITO["vermillion"], lw=0.7, ls=style,
+                          alpha=0.8, label=f"singular value {k + 1} (FDD)")
+        twin.legend(loc="upper right", fontsize=8)
+    twin.set_ylabel("PSD, singular values (normalised channels, 1/Hz)")
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("Stabilisation diagram (green: modes, orange dotted: harmonics, dashed: model)")
     return fig

@@ -27,7 +27,7 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
     parts = [f"<p>Record <code>{escape(rec.source)}</code>: {len(rec.channels)} channels at "
              f"{rec.sample_rate:g} Hz, {rec.duration:.1f} s; identified on samples {mc.segment.start}–"
              f"{mc.segment.stop} in {ident.settings.band_hz[0]:g}–{ident.settings.band_hz[1]:g} Hz "
-             "(SSI-cov, strid).</p>"]
+             "(SSI-cov, strid; cross-checked by frequency-domain decomposition).</p>"]
     findings = "".join(f"<li>{escape(f)}</li>" for f in rec.findings) or "<li>no gaps, no clipping</li>"
     parts.append(f'<ul id="record-findings">{findings}</ul>')
     modal_hz = [cmp_.model.group_frequency(g) for g in range(len(cmp_.model.groups))]
@@ -37,12 +37,14 @@ def measured_section(page: Page, mc: MeasuredComparison, calibration: Calibratio
                              "(green), harmonics of the speed (orange, dotted), model modes (dashed).",
                              "Stabilisation diagram", [poles_csv]))
     ident_csv = page.csv(ident.to_pandas(), "identified_modes", index=False)
-    parts.append(html_table(["f (Hz)", "damping", "poles", "kind"],
+    parts.append(html_table(["f (Hz)", "damping", "poles", "FDD f (Hz)", "FDD MAC", "kind"],
                             [[f"{r.frequency_hz:.3f}", f"{r.damping_ratio:.2%}", str(r.poles),
+                              _num(r.fdd_frequency_hz, ".3f"), _num(r.fdd_mac, ".3f"),
                               r.kind if not r.harmonic else f"harmonic: {r.harmonic}"]
                              for r in ident.to_pandas().itertuples()],
-                            table_id="identified-modes", caption="Identified modes and harmonics",
-                            numeric=(0, 1, 2)))
+                            table_id="identified-modes", caption="Identified modes and harmonics, with the "
+                            "frequency-domain decomposition's peak and the MAC of its shape with SSI's",
+                            numeric=(0, 1, 2, 3, 4)))
     table = cmp_.to_pandas()
     cmp_csv = page.csv(table, "model_vs_measured", index=False)
     parts.append(html_table(
