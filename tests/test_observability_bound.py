@@ -181,6 +181,7 @@ def test_the_reason_names_the_bound_that_fails():
         "shape not determined: MAC >= 0.9 with probability <= 0.41 < 0.997 (expected MAC <= 0.88)")
     # just below the coverage the printed value (rounded down) stays below it
     assert "probability <= 0.996 < 0.997" in observability_reason(True, 0.001, mac_probability=0.9969)
+    assert "with probability < 0.001 < 0.997" in observability_reason(True, 0.001, mac_probability=2e-4)
     # a lower confidence asks a lower probability of both bounds
     assert observability_reason(True, 0.004, mac_probability=0.96, confidence=2.0) == ""
     assert observability_reason(True, math.inf, mac_probability=1.0).startswith("frequency not determined")

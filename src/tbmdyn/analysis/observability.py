@@ -579,7 +579,8 @@ def observability_reason(excited: bool, crb: float, *, mac_probability: float, e
     need = coverage(confidence)
     if not mac_probability >= need:
         shown = math.floor(mac_probability * 1000.0) / 1000.0 if mac_probability == mac_probability else math.nan
-        why.append(f"shape not determined: MAC >= {mac_required:g} with probability <= {shown:g} < {need:.3f}"
+        chance = "< 0.001" if shown == 0.0 else f"<= {shown:g}"
+        why.append(f"shape not determined: MAC >= {mac_required:g} with probability {chance} < {need:.3f}"
                    + ("" if expected_mac != expected_mac else f" (expected MAC <= {expected_mac:.2f})"))
     return "; ".join(why)
 
