@@ -78,19 +78,17 @@ def mac_probability(mac_covariance: np.ndarray, required: float = 0.9) -> float:
     if x == 0.0:
         return 0.0
 
-    def integrand(u: float) -> float:
-        if u == 0.0:
-            return 0.5 * (float(np.sum(mu)) - x)
-        theta = 0.5 * float(np.sum(np.arctan(mu * u))) - 0.5 * x * u
-        return math.sin(theta) / (u * math.exp(0.25 * float(np.sum(np.log1p((mu * u) ** 2)))))
+    w = 0.5 * x
 
-    def amplitude(u: float) -> float:
+    def amplitude(u: float) -> float:  # 1 / (u rho(u))
         return 1.0 / (u * math.exp(0.25 * float(np.sum(np.log1p((mu * u) ** 2)))))
 
-    def phase(u: float) -> float:
+    def phase(u: float) -> float:  # A(u); theta = A - w u
         return 0.5 * float(np.sum(np.arctan(mu * u)))
 
-    w = 0.5 * x
+    def integrand(u: float) -> float:
+        return 0.5 * (float(np.sum(mu)) - x) if u == 0.0 else math.sin(phase(u) - w * u) * amplitude(u)
+
     start = 2.0 * math.pi / w
     total = quad(integrand, 0.0, start, limit=400, epsabs=1e-13, epsrel=1e-12)[0]
     total += quad(lambda u: math.sin(phase(u)) * amplitude(u), start, np.inf, weight="cos", wvar=w,
