@@ -30,7 +30,8 @@ import numpy as np
 __all__ = ["FDDPeak", "SingularValueSpectrum", "fdd_peak", "singular_value_spectrum"]
 
 MAX_SEGMENT = 4096
-"""Longest Welch segment (samples): 0.07 Hz bins at the 275 samples/s of a 2-110 Hz identification."""
+"""Longest Welch segment (samples): 0.081 Hz bins for a 1 kHz record identified over 2-110 Hz
+(decimated to 333 samples/s)."""
 
 
 @dataclass(frozen=True)
