@@ -40,13 +40,17 @@ def stabilisation_figure(ident: Identification, model_hz: Sequence[float] = ()) 
     ax.set_ylabel("model order")
     ax.set_xlim(*ident.settings.band_hz)
     twin = ax.twinx()
-    twin.semilogy(ident.psd_frequency_hz, ident.psd_trace, color="k", lw=0.7, alpha=0.6, label="summed PSD")
+    lo, hi = ident.settings.band_hz
+    inside = (ident.psd_frequency_hz >= lo) & (ident.psd_frequency_hz <= hi)  # the filter's skirts off the scale
+    twin.semilogy(ident.psd_frequency_hz[inside], ident.psd_trace[inside], color="k", lw=0.7, alpha=0.6,
+                  label="summed PSD")
     sv = ident.singular_values
     if sv is not None:
+        band = (sv.frequency_hz >= lo) & (sv.frequency_hz <= hi)
         for k, style in zip(range(min(2, sv.values.shape[1])), ("-", ":"), strict=False):
-            twin.semilogy(sv.frequency_hz, sv.values[:, k], color=OKABE_ITO["vermillion"], lw=0.7, ls=style,
-                          alpha=0.8, label=f"singular value {k + 1} (FDD)")
-        twin.legend(loc="upper right", fontsize=8)
+            twin.semilogy(sv.frequency_hz[band], sv.values[band, k], color=OKABE_ITO["vermillion"], lw=0.7,
+                          ls=style, alpha=0.8, label=f"singular value {k + 1} (FDD)")
+        twin.legend(loc="lower right", fontsize=8, framealpha=0.9)
     twin.set_ylabel("PSD, singular values (normalised channels, 1/Hz)")
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("Stabilisation diagram (green: modes, orange dotted: harmonics, dashed: model)")
