@@ -578,7 +578,7 @@ def observability_reason(excited: bool, crb: float, *, mac_probability: float, e
                    f"> {100 * tolerance:g} %")
     need = coverage(confidence)
     if not mac_probability >= need:
-        shown = math.floor(mac_probability * 1000.0) / 1000.0 if mac_probability == mac_probability else math.nan
+        shown = math.nan if math.isnan(mac_probability) else math.floor(mac_probability * 1000.0) / 1000.0
         chance = "< 0.001" if shown == 0.0 else f"<= {shown:g}"
         why.append(f"shape not determined: MAC >= {mac_required:g} with probability {chance} < {need:.3f}"
                    + ("" if expected_mac != expected_mac else f" (expected MAC <= {expected_mac:.2f})"))

@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -398,8 +398,6 @@ def identify(values: np.ndarray, sample_rate_hz: float, channels: Sequence[str],
 def _with_fdd(mode: IdentifiedMode, sv: SingularValueSpectrum, scale: np.ndarray) -> IdentifiedMode:
     """``mode`` with its FDD cross-check: the peak of the first singular value in its half-power
     band, and the MAC of the singular vector there (scaled back to SI) with its shape."""
-    from dataclasses import replace
-
     peak = fdd_peak(sv, mode.frequency_hz, mode.damping_ratio * mode.frequency_hz)
     if peak is None:
         return mode
